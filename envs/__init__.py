@@ -1,0 +1,1 @@
+"""Gymnasium environments of the PAM arm (``pamarm.envs``); the environment itself comes with its own issue."""

@@ -1,0 +1,13 @@
+"""pamarm: a simulated testbed for robot arms driven by pneumatic artificial muscles.
+
+``import pamarm`` installs the PAM actuator callbacks into MuJoCo (once, process-wide).
+"""
+
+from pamarm import callbacks as _callbacks
+from pamarm.model import load_model, model_params, read_state, reset_data
+from pamarm.profiles import PROFILES
+
+__version__ = "0.1.0"
+__all__ = ["PROFILES", "__version__", "load_model", "model_params", "read_state", "reset_data"]
+
+_callbacks.install()

@@ -1,0 +1,106 @@
+"""The parameter vector each PAM actuator carries in ``mjModel.actuator_user``.
+
+All parameters live in the compiled model, so one global callback serves any number of
+models with different parameters in one process, and ``mujoco.rollout`` threads. This
+module names the slots and fills them from a resolved profile (SI units throughout).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+#: Marks an actuator as a pamarm muscle actuator; the callbacks ignore all others.
+MAGIC = 7261.0
+#: Atmospheric pressure [Pa]; muscle pressures are gauge pressures.
+P_ATM = 101325.0
+#: Specific gas constant of air [J/(kg K)].
+R_AIR = 287.05
+#: Air density at the ISO 6358 reference conditions [kg/m^3].
+RHO0 = 1.185
+
+_SHARED = (
+    "magic", "n_muscles", "valve_flow", "u_neutral",
+    "r", "L0", "eps0", "A0", "a", "b", "k", "eps_max",
+    "hyst", "hyst_strain", "p_max", "tau",
+    "c0", "c1", "w0",
+    "p_supply", "c_rho", "b_crit", "u_span", "u_dead", "n_poly", "RT", "V_dead", "Vc", "cos2",
+)
+_PER_MUSCLE = ("s", "c", "p_bias", "p_gain", "u_center")
+MAX_MUSCLES = 2
+
+SLOT: dict[str, int] = {name: i for i, name in enumerate(_SHARED)}
+MUSCLE0 = len(_SHARED)
+MUSCLE_STRIDE = len(_PER_MUSCLE)
+MUSCLE_SLOT: dict[str, int] = {name: i for i, name in enumerate(_PER_MUSCLE)}
+NUSER = MUSCLE0 + MAX_MUSCLES * MUSCLE_STRIDE
+#: act states per muscle: gauge pressure [Pa], Bouc-Wen state z [-1, 1].
+STATES_PER_MUSCLE = 2
+
+
+def braid(values: Mapping[str, Any]) -> tuple[float, float, float]:
+    """Tondu-Lopez constants ``(a, b, k)`` fitted to the nominal force and maximum contraction.
+
+    ``a - b = F_nom / (pi r0^2 P_nom)`` fixes the braid angle theta0 (a = 3/tan^2,
+    b = 1/sin^2); ``k`` puts the zero of the force at ``max_contraction``.
+    """
+    ratio = values["nominal_force"] / (math.pi * values["muscle_radius"] ** 2 * values["nominal_pressure"])
+    cos2 = (ratio + 1.0) / (ratio + 3.0)
+    sin2 = 1.0 - cos2
+    a = 3.0 * cos2 / sin2
+    b = 1.0 / sin2
+    k = (1.0 - math.sqrt(b / a)) / values["max_contraction"]
+    return a, b, k
+
+
+def pack(values: Mapping[str, Any], muscles: list[dict[str, float]], u_neutral: float) -> np.ndarray:
+    """The ``actuator_user`` row of one actuator driving ``muscles`` (one or two).
+
+    ``u_neutral`` [V] is the command the valve sees before the first command reaches it
+    through the transport delay (at sample times before 0 s).
+
+    Each muscle is a dict with ``s`` (+1: contracts as the joint turns positive),
+    ``c`` (+1 or -1: sign of the command), ``p_bias`` [Pa], ``p_gain`` [Pa/V] and
+    ``u_center`` [V].
+    """
+    a, b, k = braid(values)
+    cos2 = (a / 3.0) / (a / 3.0 + 1.0)
+    row = np.zeros(NUSER)
+    shared = {
+        "magic": MAGIC,
+        "n_muscles": len(muscles),
+        "valve_flow": 1.0 if values["valve"] == "flow" else 0.0,
+        "u_neutral": u_neutral,
+        "r": values["sprocket_radius"],
+        "L0": values["muscle_length"],
+        "eps0": values["pre_contraction"],
+        "A0": math.pi * values["muscle_radius"] ** 2,
+        "a": a, "b": b, "k": k,
+        "eps_max": values["max_contraction"],
+        "hyst": values["hysteresis_force"] if values["hysteresis"] else 0.0,
+        "hyst_strain": values["hysteresis_strain"],
+        "p_max": values["p_max"] if values["valve"] == "regulator" else values["supply_pressure"],
+        "tau": values["pressure_lag"],
+        "c0": values["friction_static"],
+        "c1": values["friction_cocontraction"],
+        "w0": values["friction_velocity"],
+        "p_supply": values["supply_pressure"],
+        "c_rho": values["valve_conductance"] * RHO0,
+        "b_crit": values["critical_ratio"],
+        "u_span": values["valve_span"],
+        "u_dead": values["valve_deadband"],
+        "n_poly": values["polytropic_index"],
+        "RT": R_AIR * values["air_temperature"],
+        "V_dead": values["dead_volume"],
+        "Vc": math.pi * values["muscle_radius"] ** 2 * values["muscle_length"] / (1.0 - cos2),
+        "cos2": cos2,
+    }
+    for name, value in shared.items():
+        row[SLOT[name]] = value
+    for j, muscle in enumerate(muscles):
+        for name, value in muscle.items():
+            row[MUSCLE0 + j * MUSCLE_STRIDE + MUSCLE_SLOT[name]] = value
+    return row

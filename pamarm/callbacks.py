@@ -1,0 +1,224 @@
+"""The compiled MuJoCo callbacks that run every PAM actuator, and their installation.
+
+``mjcb_act_dyn`` integrates each muscle's states (pressure, Bouc-Wen state) in
+``mjData.act``; ``mjcb_act_bias`` returns the actuator's force from them. Both are numba
+``cfunc``s installed through their ctypes pointers, so MuJoCo calls machine code without
+the GIL (a Python callable would take it on every call and break model compilation, MuJoCo
+issue #1014). They keep no state of their own: parameters come from
+``mjModel.actuator_user`` and states from ``mjData.act``, so they serve every model in the
+process, in any thread. Actuators that are not pamarm's (no magic number) are left alone.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import glob
+import hashlib
+import os
+import sys
+from pathlib import Path
+
+import mujoco
+import numba
+from llvmlite import binding as llvm
+from numba import carray, types
+
+from pamarm import actuator_params, mjlayout, muscle
+from pamarm.actuator_params import MAGIC, SLOT, STATES_PER_MUSCLE
+from pamarm.pointers import address, f64_ptr, i32_ptr, i64_ptr, scratch_f64
+
+MODEL_FIELDS = (
+    "actuator_user", "actuator_ctrladr", "actuator_actadr", "actuator_outadr",
+    "actuator_gear", "actuator_delay", "actuator_history",
+)
+DATA_FIELDS = ("ctrl", "act", "act_dot", "actuator_length", "actuator_velocity")
+
+
+def _mujoco_library() -> ctypes.CDLL:
+    folder = os.path.dirname(mujoco.__file__)
+    names = sorted(glob.glob(os.path.join(folder, "libmujoco*.so*")) +
+                   glob.glob(os.path.join(folder, "libmujoco*.dylib")) +
+                   glob.glob(os.path.join(folder, "mujoco*.dll")))
+    if not names:
+        raise RuntimeError(f"cannot find the MuJoCo shared library in {folder}")
+    return ctypes.CDLL(names[0])
+
+
+# mj_readCtrl is linked by symbol name, not embedded as an address, so that numba can
+# cache the compiled callbacks (a ctypes pointer would make them uncacheable).
+llvm.add_symbol("mj_readCtrl", ctypes.cast(_mujoco_library().mj_readCtrl, ctypes.c_void_p).value)
+_read_ctrl = types.ExternalFunction(
+    "mj_readCtrl", types.int64(types.voidptr, types.voidptr, types.intc, types.float64, types.int64, types.intc)
+)
+
+_N_MUSCLES = SLOT["n_muscles"]
+_P_MAX = SLOT["p_max"]
+_U_NEUTRAL = SLOT["u_neutral"]
+_SIGNATURE = types.float64(types.voidptr, types.voidptr, types.intc)
+
+
+def _offsets() -> tuple[int, ...]:
+    model = ("actuator_user", "nuser_actuator", "actuator_ctrladr", "actuator_actadr", "actuator_outadr",
+             "actuator_gear", "actuator_delay", "actuator_history", "opt.timestep")
+    data = ("time", "ctrl", "act", "act_dot", "actuator_length", "actuator_velocity")
+    return (tuple(mjlayout.offset("mjModel", f) for f in model)
+            + tuple(mjlayout.offset("mjData", f) for f in data))
+
+
+def _source_stamp() -> int:
+    """A hash of the physics sources, so a cached compile never outlives an edit of them."""
+    digest = hashlib.sha256(mujoco.__version__.encode())
+    for module in (muscle, actuator_params, sys.modules[__name__]):
+        digest.update(Path(module.__file__).read_bytes())
+    return int.from_bytes(digest.digest()[:7], "little") + 1
+
+
+@numba.njit(cache=True)
+def _f64_field(base, byte_offset, n):
+    return carray(f64_ptr(carray(i64_ptr(base + byte_offset), 1)[0]), n)
+
+
+@numba.njit(cache=True)
+def _i32_field(base, byte_offset, n):
+    return carray(i32_ptr(carray(i64_ptr(base + byte_offset), 1)[0]), n)
+
+
+@numba.njit(cache=True)
+def _params(m_addr, i, user_offset, nuser_offset):
+    """Actuator ``i``'s row of ``actuator_user`` (empty when the model has none)."""
+    nuser = carray(i64_ptr(m_addr + nuser_offset), 1)[0]
+    if nuser <= _N_MUSCLES:
+        return _f64_field(m_addr, user_offset, 0)
+    user = _f64_field(m_addr, user_offset, (i + 1) * nuser)
+    return user[i * nuser:(i + 1) * nuser]
+
+
+@numba.njit(cache=True)
+def _joint_state(m_addr, d_addr, i, outadr_offset, gear_offset, length_offset, velocity_offset):
+    """Joint angle [rad], velocity [rad/s] and gear of the joint actuator ``i`` drives."""
+    out = _i32_field(m_addr, outadr_offset, i + 1)[i]
+    gear = _f64_field(m_addr, gear_offset, 6 * (out + 1))[6 * out]
+    q = _f64_field(d_addr, length_offset, out + 1)[out] / gear
+    qd = _f64_field(d_addr, velocity_offset, out + 1)[out] / gear
+    return q, qd, gear
+
+
+def _compile(offsets: tuple[int, ...], stamp: int):
+    """Compile (or load from numba's cache) the two callbacks for these struct offsets.
+
+    The offsets and the source stamp are closure variables: numba hashes them into the
+    cache key, so a cached compile for another MuJoCo layout or older sources is never used.
+    """
+    (M_USER, M_NUSER, M_CTRLADR, M_ACTADR, M_OUTADR, M_GEAR, M_DELAY, M_HISTORY, M_TIMESTEP,
+     D_TIME, D_CTRL, D_ACT, D_ACT_DOT, D_LENGTH, D_VELOCITY) = offsets
+
+    @numba.cfunc(_SIGNATURE, nopython=True, cache=True)
+    def act_dyn(m, d, i):
+        """Write act_dot of every muscle of actuator ``i``; returns 0 (ignored for actdim > 1)."""
+        m_addr = address(m)
+        d_addr = address(d)
+        prm = _params(m_addr, i, M_USER, M_NUSER)
+        if prm.size == 0 or prm[0] != MAGIC or stamp == 0:
+            return 0.0
+        delay = _f64_field(m_addr, M_DELAY, i + 1)[i]
+        time = carray(f64_ptr(d_addr + D_TIME), 1)[0]
+        if delay > 0.0 and time < delay:
+            u = prm[_U_NEUTRAL]  # no command has come through the transport delay yet
+        elif delay > 0.0:
+            interp = _i32_field(m_addr, M_HISTORY, 2 * i + 2)[2 * i + 1]
+            slot = scratch_f64()
+            found = _read_ctrl(m, d, i, time, slot, interp)
+            u = carray(f64_ptr(found if found != 0 else slot), 1)[0]
+        else:
+            adr = _i32_field(m_addr, M_CTRLADR, i + 1)[i]
+            u = _f64_field(d_addr, D_CTRL, adr + 1)[adr]
+        q, qd, _ = _joint_state(m_addr, d_addr, i, M_OUTADR, M_GEAR, D_LENGTH, D_VELOCITY)
+        dt = carray(f64_ptr(m_addr + M_TIMESTEP), 1)[0]
+        actadr = _i32_field(m_addr, M_ACTADR, i + 1)[i]
+        n = int(prm[_N_MUSCLES])
+        act = _f64_field(d_addr, D_ACT, actadr + STATES_PER_MUSCLE * n)
+        act_dot = _f64_field(d_addr, D_ACT_DOT, actadr + STATES_PER_MUSCLE * n)
+        for j in range(n):
+            k = actadr + STATES_PER_MUSCLE * j
+            eps = muscle.contraction(prm, j, q)
+            eps_rate = muscle.contraction_rate(prm, j, qd)
+            rate = muscle.pressure_rate(prm, j, u, act[k], eps, eps_rate)
+            act_dot[k] = muscle.bounded_rate(rate, act[k], 0.0, prm[_P_MAX], dt)
+            act_dot[k + 1] = muscle.bounded_rate(muscle.bouc_wen_rate(prm, act[k + 1], eps_rate),
+                                                 act[k + 1], -1.0, 1.0, dt)
+        return 0.0
+
+    @numba.cfunc(_SIGNATURE, nopython=True, cache=True)
+    def act_bias(m, d, i):
+        """The force of actuator ``i`` in actuation space: joint torque over the gear."""
+        m_addr = address(m)
+        d_addr = address(d)
+        prm = _params(m_addr, i, M_USER, M_NUSER)
+        if prm.size == 0 or prm[0] != MAGIC or stamp == 0:
+            return 0.0
+        q, qd, gear = _joint_state(m_addr, d_addr, i, M_OUTADR, M_GEAR, D_LENGTH, D_VELOCITY)
+        actadr = _i32_field(m_addr, M_ACTADR, i + 1)[i]
+        n = int(prm[_N_MUSCLES])
+        act = _f64_field(d_addr, D_ACT, actadr + STATES_PER_MUSCLE * n)
+        torque = 0.0
+        for j in range(n):
+            k = actadr + STATES_PER_MUSCLE * j
+            t = muscle.tension(prm, act[k], act[k + 1], muscle.contraction(prm, j, q))
+            torque += muscle.joint_torque(prm, j, t, qd)
+        return torque / gear
+
+    return act_dyn, act_bias
+
+
+OFFSETS = _offsets()
+act_dyn, act_bias = _compile(OFFSETS, _source_stamp())
+_M_NUSER, _M_TIMESTEP, _D_TIME = OFFSETS[1], OFFSETS[8], OFFSETS[9]
+
+_installed = False
+
+
+def install() -> None:
+    """Install the PAM callbacks as MuJoCo's global actuator callbacks (idempotent).
+
+    Raises:
+        RuntimeError: if another library already installed different actuator callbacks.
+    """
+    global _installed
+    if _installed:
+        return
+    for name in ("act_dyn", "act_bias"):
+        current = getattr(mujoco, f"get_mjcb_{name}")()
+        if current is not None and not _is_ours(current):
+            raise RuntimeError(
+                f"mjcb_{name} is already set by another library; pamarm's muscle actuators "
+                "need it (MuJoCo's actuator callbacks are process-global)"
+            )
+    mujoco.set_mjcb_act_dyn(act_dyn.ctypes)
+    mujoco.set_mjcb_act_bias(act_bias.ctypes)
+    _installed = True
+
+
+def _is_ours(callback: object) -> bool:
+    ours = {ctypes.cast(f.ctypes, ctypes.c_void_p).value for f in (act_dyn, act_bias)}
+    try:
+        return ctypes.cast(callback, ctypes.c_void_p).value in ours
+    except (TypeError, ctypes.ArgumentError):
+        return False
+
+
+def verify_layout(model: mujoco.MjModel, data: mujoco.MjData) -> None:
+    """Check the callbacks' field offsets against a live model (raises ``LayoutError``)."""
+    mjlayout.verify(model, data, MODEL_FIELDS, DATA_FIELDS)
+    checks = (("mjModel.nuser_actuator", model._address, _M_NUSER, model.nuser_actuator),)
+    for name, base, byte_offset, expected in checks:
+        if mjlayout.stored_int64(base, byte_offset) != expected:
+            raise mjlayout.LayoutError(
+                f"{name}: offset {byte_offset} does not hold the value {expected} in MuJoCo {mujoco.__version__}"
+            )
+    for name, byte_offset, expected in (("mjModel.opt.timestep", _M_TIMESTEP, model.opt.timestep),
+                                        ("mjData.time", _D_TIME, data.time)):
+        base = model._address if name.startswith("mjModel") else data._address
+        if ctypes.c_double.from_address(base + byte_offset).value != expected:
+            raise mjlayout.LayoutError(
+                f"{name}: offset {byte_offset} does not hold the value {expected} in MuJoCo {mujoco.__version__}"
+            )

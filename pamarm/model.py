@@ -1,0 +1,224 @@
+"""Build the MuJoCo model of the PAM arm from a profile, and read its state.
+
+``load_model`` starts from ``models/pam_arm/scene.xml`` and rewrites every parameter-driven
+value (time step, masses and inertias, link lengths, joint damping and limits, the
+actuators with their parameter rows, transport delays and control ranges) through
+``mujoco.MjSpec``, then compiles. The resolved parameters are stored in the model as a
+text element (``pamarm_params``, JSON), so a compiled model or its saved MJCF says which
+arm it is.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from typing import Any
+
+import mujoco
+import numpy as np
+
+from pamarm import callbacks, muscle
+from pamarm.actuator_params import NUSER, STATES_PER_MUSCLE, pack
+from pamarm.models import PAM_ARM
+from pamarm.profiles import COMMAND_MODES, resolve
+
+JOINTS = ("joint1", "joint2")
+MUSCLES = ("1a", "1b", "2a", "2b")
+PARAMS_TEXT = "pamarm_params"
+REST_KEY = "rest"
+_PAYLOAD_RADIUS = 0.04
+
+
+def load_model(profile: str = "festo", command: str = "joint", **overrides: Any) -> mujoco.MjModel:
+    """Compile the PAM arm of ``profile`` ("festo" or "anh") with parameter ``overrides``.
+
+    Args:
+        profile: parameter profile name (see ``pamarm info``).
+        command: "joint" (default: one voltage per joint, ``nu == 2``, positive voltage
+            turns the joint positive) or "muscle" (one voltage per muscle, ``nu == 4``, in
+            the order 1a, 1b, 2a, 2b; muscle "a" turns its joint positive).
+        **overrides: any documented parameter by name, in SI units.
+
+    Returns:
+        The compiled model; ``mujoco.mj_step`` on it runs the PAM physics.
+
+    Raises:
+        ValueError: unknown profile, command mode or parameter name, or a value outside its
+            physical range.
+    """
+    if command not in COMMAND_MODES:
+        raise ValueError(f"unknown command mode {command!r}; choose one of {', '.join(COMMAND_MODES)}")
+    values = resolve(profile, overrides)
+    callbacks.install()
+    spec = mujoco.MjSpec.from_file(str(PAM_ARM / "scene.xml"))
+    _apply_plant(spec, values)
+    _apply_actuators(spec, values, command)
+    meta = {"profile": profile, "command": command, "overrides": sorted(overrides), "values": values}
+    spec.add_text(name=PARAMS_TEXT, data=json.dumps(meta, sort_keys=True))
+    model = spec.compile()
+    callbacks.verify_layout(model, mujoco.MjData(model))
+    return model
+
+
+def model_params(model: mujoco.MjModel) -> dict[str, Any]:
+    """The profile, command mode and resolved parameter values a model was built with."""
+    text_id = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_TEXT, PARAMS_TEXT)
+    if text_id < 0:
+        raise ValueError("this model was not built by pamarm.load_model (no pamarm_params text)")
+    adr = model.text_adr[text_id]
+    raw = bytes(model.text_data[adr:adr + model.text_size[text_id] - 1]).decode()
+    return json.loads(raw)
+
+
+def _apply_plant(spec: mujoco.MjSpec, v: dict[str, Any]) -> None:
+    spec.option.timestep = v["timestep"]
+    for name in JOINTS:
+        joint = spec.joint(name)
+        joint.damping = [v["joint_damping"], 0.0, 0.0]  # MuJoCo 4: linear, then polynomial terms
+        joint.range = [-v["joint_range"], v["joint_range"]]
+    l1, l2 = v["upper_length"], v["lower_length"]
+    upper = spec.body("upper_link")
+    upper.mass = v["upper_mass"]
+    upper.ipos = [0.0, 0.0, -l1 / 2]
+    rod = v["upper_mass"] * l1 ** 2 / 12.0
+    upper.inertia = [rod, rod, 1e-4 * v["upper_mass"]]
+    lower = spec.body("lower_link")
+    lower.pos = [0.0, 0.0, -l1]
+    m_rod, m_load = v["lower_mass"], v["payload_mass"]
+    mass = m_rod + m_load
+    zc = (m_rod * l2 / 2 + m_load * l2) / mass
+    inertia = (m_rod * l2 ** 2 / 12 + m_rod * (l2 / 2 - zc) ** 2 + m_load * (l2 - zc) ** 2
+               + 0.4 * m_load * _PAYLOAD_RADIUS ** 2)
+    lower.mass = mass
+    lower.ipos = [0.0, 0.0, -zc]
+    lower.inertia = [inertia, inertia, 1e-4 * mass]
+    spec.geom("upper_link").fromto = [0, 0, 0, 0, 0, -l1]
+    spec.geom("lower_link").fromto = [0, 0, 0, 0, 0, -l2]
+    spec.geom("payload").pos = [0, 0, -l2]
+    spec.site("tip").pos = [0, 0, -l2]
+    r = v["sprocket_radius"]
+    for name in ("sprocket1", "sprocket2"):
+        spec.geom(name).size = [r, 0.012, 0]
+    rest = v["muscle_length"] * (1 - v["pre_contraction"])
+    for side, x in (("a", r), ("b", -r)):
+        spec.geom(f"muscle1{side}").fromto = [x, 0, 0.1 + rest, x, 0, 0.1]
+        spec.geom(f"muscle2{side}").fromto = [2 * x, 0.03, -0.02, 2 * x, 0.03, -0.02 - min(rest, 0.9 * l1)]
+
+
+def _muscle_command(v: dict[str, Any], command: str, side: str) -> dict[str, float]:
+    s = 1.0 if side == "a" else -1.0
+    if command == "joint":
+        return {"s": s, "c": s, "p_bias": v["p_bias"], "p_gain": v["p_gain"], "u_center": v["u_center"]}
+    center = (v["muscle_u_min"] if v["valve"] == "regulator"
+              else 0.5 * (v["muscle_u_min"] + v["muscle_u_max"]))
+    return {"s": s, "c": 1.0, "p_bias": 0.0, "p_gain": v["muscle_p_gain"], "u_center": center}
+
+
+def neutral_command(v: dict[str, Any], command: str) -> float:
+    """The voltage [V] that holds both muscles of a joint at ``p_bias`` (flow valves: closed)."""
+    if command == "joint":
+        return v["u_center"]
+    if v["valve"] == "flow":
+        return 0.5 * (v["muscle_u_min"] + v["muscle_u_max"])
+    return v["muscle_u_min"] + v["p_bias"] / v["muscle_p_gain"]
+
+
+def _apply_actuators(spec: mujoco.MjSpec, v: dict[str, Any], command: str) -> None:
+    spec.nuser_actuator = NUSER
+    delay = v["transport_delay"]
+    nsample = math.ceil(delay / v["timestep"] - 1e-9) + 2 if delay > 0 else 0
+    if command == "joint":
+        actuators = [(f"valve{k}", f"joint{k}", 1.0, [_muscle_command(v, command, "a"),
+                                                      _muscle_command(v, command, "b")],
+                      (v["u_min"], v["u_max"])) for k in (1, 2)]
+    else:
+        for k in (1, 2):
+            spec.delete(spec.actuator(f"valve{k}"))
+        r = v["sprocket_radius"]
+        actuators = [(f"valve{k}{side}", f"joint{k}", -r if side == "a" else r,
+                      [_muscle_command(v, command, side)], (v["muscle_u_min"], v["muscle_u_max"]))
+                     for k in (1, 2) for side in ("a", "b")]
+    for name, joint, gear, muscles, ctrlrange in actuators:
+        act = spec.actuator(name) if command == "joint" else spec.add_actuator(name=name)
+        act.classname = spec.find_default("pam_arm")
+        act.target = joint
+        act.trntype = mujoco.mjtTrn.mjTRN_JOINT
+        act.dyntype = mujoco.mjtDyn.mjDYN_USER
+        act.gaintype = mujoco.mjtGain.mjGAIN_FIXED
+        act.gainprm = np.zeros(len(act.gainprm))
+        act.biastype = mujoco.mjtBias.mjBIAS_USER
+        act.actdim = STATES_PER_MUSCLE * len(muscles)
+        act.gear = [gear, 0, 0, 0, 0, 0]
+        act.ctrllimited = True
+        act.ctrlrange = list(ctrlrange)
+        act.delay = delay
+        act.nsample = nsample
+        act.interp = 0
+        act.userdata = pack(v, muscles, neutral_command(v, command)).tolist()
+    n = len(actuators)
+    per_actuator = STATES_PER_MUSCLE * len(actuators[0][3])
+    act0 = np.zeros(n * per_actuator)
+    act0[0::STATES_PER_MUSCLE] = v["p_bias"]
+    spec.add_key(name=REST_KEY, qpos=[0.0, 0.0], qvel=[0.0, 0.0], act=act0.tolist(),
+                 ctrl=[neutral_command(v, command)] * n)
+
+
+def reset_data(model: mujoco.MjModel, data: mujoco.MjData) -> None:
+    """Reset ``data`` to the arm at rest: hanging at q = 0, every muscle at ``p_bias``, neutral command.
+
+    ``mujoco.mj_resetData`` instead starts from empty muscles (all states zero).
+    """
+    key = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_KEY, REST_KEY)
+    if key < 0:
+        raise ValueError(f"this model has no {REST_KEY!r} keyframe (not built by pamarm.load_model?)")
+    mujoco.mj_resetDataKeyframe(model, data, key)
+    mujoco.mj_forward(model, data)
+
+
+def _muscle_index(model: mujoco.MjModel) -> list[tuple[str, int, int, int]]:
+    """(muscle, actuator id, muscle index inside it, act address) for 1a, 1b, 2a, 2b."""
+    rows = []
+    for name in MUSCLES:
+        joint_act = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, f"valve{name[0]}")
+        if joint_act >= 0:
+            j = 0 if name[1] == "a" else 1
+            rows.append((name, joint_act, j, model.actuator_actadr[joint_act] + STATES_PER_MUSCLE * j))
+        else:
+            act = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, f"valve{name}")
+            if act < 0:
+                raise ValueError("this model has no pamarm valve actuators (not built by pamarm.load_model?)")
+            rows.append((name, act, 0, model.actuator_actadr[act]))
+    return rows
+
+
+def read_state(model: mujoco.MjModel, data: mujoco.MjData) -> dict[str, float]:
+    """The arm's state under the trace column names, SI units.
+
+    Keys: ``q1 q2`` [rad], ``qd1 qd2`` [rad/s], ``p1a p1b p2a p2b`` gauge pressures [Pa]
+    ("a" turns its joint positive), ``dp1 dp2`` = pa - pb [Pa], the voltages (``u1 u2`` in
+    the per-joint command mode, ``u1a u1b u2a u2b`` per muscle) [V], and for each muscle its
+    length ``L1a ...`` [m], tension ``F1a ...`` [N] and Bouc-Wen state ``z1a ...`` [-].
+    """
+    state: dict[str, float] = {}
+    for k, joint in enumerate(JOINTS, start=1):
+        jid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, joint)
+        state[f"q{k}"] = float(data.qpos[model.jnt_qposadr[jid]])
+        state[f"qd{k}"] = float(data.qvel[model.jnt_dofadr[jid]])
+    for name, act, j, adr in _muscle_index(model):
+        prm = model.actuator_user[act]
+        q = state[f"q{name[0]}"]
+        eps = muscle.contraction(prm, j, q)
+        p, z = float(data.act[adr]), float(data.act[adr + 1])
+        state[f"p{name}"] = p
+        state[f"L{name}"] = float(muscle.length(prm, eps))
+        state[f"F{name}"] = float(muscle.tension(prm, p, z, eps))
+        state[f"z{name}"] = z
+    for k in (1, 2):
+        state[f"dp{k}"] = state[f"p{k}a"] - state[f"p{k}b"]
+    if model.nu == 2:
+        state["u1"], state["u2"] = (float(x) for x in data.ctrl)
+    else:
+        for i, name in enumerate(MUSCLES):
+            state[f"u{name}"] = float(data.ctrl[i])
+    return state
+

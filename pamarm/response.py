@@ -1,0 +1,108 @@
+"""Step responses of the arm: a voltage step on one joint, and what it does.
+
+Used by ``pamarm step`` and the tests. Times in s, angles in rad, pressures in Pa.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import mujoco
+import numpy as np
+
+from pamarm.model import model_params, read_state, reset_data
+
+
+@dataclasses.dataclass(frozen=True)
+class StepResponse:
+    """The sampled response to a voltage step applied at ``t = step_time``.
+
+    ``t`` [s] and each column of ``signals`` (read_state names, SI units) have one entry per
+    sample period. The metrics are ``nan`` where they do not exist (no motion, no settling).
+    """
+
+    joint: int
+    volts: float
+    step_time: float
+    t: np.ndarray
+    signals: dict[str, np.ndarray]
+
+    def _after(self, name: str) -> tuple[np.ndarray, np.ndarray]:
+        keep = self.t >= self.step_time
+        return self.t[keep] - self.step_time, self.signals[name][keep]
+
+    def dead_time(self, name: str, share: float = 0.02) -> float:
+        """Time [s] until ``name`` has moved ``share`` of its total change."""
+        t, y = self._after(name)
+        change = y[-1] - y[0]
+        if abs(change) < 1e-12:
+            return float("nan")
+        moved = np.nonzero(np.abs(y - y[0]) >= share * abs(change))[0]
+        return float(t[moved[0]]) if moved.size else float("nan")
+
+    def rise_time(self, name: str, share: float = 0.632) -> float:
+        """Time [s] until ``name`` has covered ``share`` of its change (63.2 %: one time constant)."""
+        return self.dead_time(name, share)
+
+    def settling_time(self, name: str, band: float = 0.02) -> float:
+        """Time [s] after which ``name`` stays within ``band`` of its change around the final value."""
+        t, y = self._after(name)
+        change = y[-1] - y[0]
+        if abs(change) < 1e-12:
+            return float("nan")
+        outside = np.nonzero(np.abs(y - y[-1]) > band * abs(change))[0]
+        if outside.size == 0:
+            return 0.0
+        if outside[-1] + 1 >= t.size:
+            return float("nan")
+        return float(t[outside[-1] + 1])
+
+    def overshoot(self, name: str) -> float:
+        """Largest excursion beyond the final value as a share of the change (0 when none)."""
+        _, y = self._after(name)
+        change = y[-1] - y[0]
+        if abs(change) < 1e-12:
+            return 0.0
+        beyond = (y - y[-1]) * np.sign(change)
+        return float(max(beyond.max(), 0.0) / abs(change))
+
+
+def step_response(model: mujoco.MjModel, joint: int, volts: float, duration: float = 4.0,
+                  step_time: float = 1.0, base: tuple[float, ...] | None = None) -> StepResponse:
+    """Simulate ``duration`` s: ``base`` voltages (default: the centre voltage), then ``volts`` on ``joint``.
+
+    Args:
+        model: a model from ``pamarm.load_model`` in the per-joint command mode.
+        joint: 1 (upper axis) or 2 (lower axis).
+        volts: voltage [V] applied to that joint from ``step_time`` on; the other keeps ``base``.
+        duration: simulated time [s], after ``step_time``.
+        step_time: time [s] the arm settles at ``base`` before the step.
+    """
+    if joint not in (1, 2):
+        raise ValueError(f"joint must be 1 (upper) or 2 (lower), got {joint!r}")
+    if model.nu != 2:
+        raise ValueError("step_response needs the per-joint command mode (nu == 2)")
+    if not np.isfinite(volts):
+        raise ValueError(f"volts must be a finite number, got {volts!r}")
+    if duration <= 0 or step_time < 0:
+        raise ValueError(f"duration must be > 0 and step_time >= 0 s, got {duration!r} and {step_time!r}")
+    values = model_params(model)["values"]
+    low, high = model.actuator_ctrlrange[joint - 1]
+    if not low <= volts <= high:
+        raise ValueError(f"volts = {volts} V is outside joint {joint}'s range [{low:g}, {high:g}] V")
+    period = values["sample_period"]
+    substeps = round(period / model.opt.timestep)
+    before = np.full(2, values["u_center"]) if base is None else np.asarray(base, dtype=float)
+    data = mujoco.MjData(model)
+    reset_data(model, data)
+    n = round((step_time + duration) / period)
+    rows: list[dict[str, float]] = []
+    for k in range(n + 1):
+        t = k * period
+        data.ctrl[:] = before
+        if t >= step_time - 1e-12:
+            data.ctrl[joint - 1] = volts
+        rows.append(read_state(model, data))
+        mujoco.mj_step(model, data, nstep=substeps)
+    signals = {name: np.array([row[name] for row in rows]) for name in rows[0]}
+    return StepResponse(joint, float(volts), step_time, np.arange(n + 1) * period, signals)
