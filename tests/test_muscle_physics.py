@@ -1,0 +1,141 @@
+"""The muscle's static force, pressure dynamics, hysteresis and friction, on the real model."""
+
+from __future__ import annotations
+
+import math
+
+import mujoco
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import pamarm
+from pamarm import muscle
+from pamarm.actuator_params import SLOT
+from pamarm.response import step_response
+
+
+def test_static_force_matches_festo_datasheet(festo):
+    prm = festo.actuator_user[0]
+    force = muscle.tension(prm, 600e3, 0.0, 0.0)
+    assert abs(force - 1500.0) <= 0.10 * 1500.0
+    eps_max = prm[SLOT["eps_max"]]
+    assert eps_max == pytest.approx(0.25)
+    assert muscle.tension(prm, 600e3, 0.0, eps_max) == 0.0
+    assert muscle.tension(prm, 600e3, 0.0, eps_max + 0.05) == 0.0  # slack: a muscle never pushes
+
+
+def test_force_rises_with_pressure_and_falls_with_contraction(festo):
+    prm = festo.actuator_user[0]
+    by_pressure = [muscle.tension(prm, p, 0.0, 0.1) for p in (1e5, 2e5, 4e5, 6e5)]
+    by_contraction = [muscle.tension(prm, 4e5, 0.0, e) for e in (0.0, 0.05, 0.1, 0.2)]
+    assert np.all(np.diff(by_pressure) > 0)
+    assert np.all(np.diff(by_contraction) < 0)
+    assert muscle.tension(prm, 0.0, 0.0, 0.1) == 0.0
+
+
+@pytest.mark.parametrize("profile", ["festo", "anh"])
+@pytest.mark.parametrize("command", ["joint", "muscle"])
+@settings(max_examples=12, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1), scale=st.floats(0.5, 4.0))
+def test_pressures_stay_within_regulator_range(profile, command, seed, scale):
+    model = _model(profile, command)
+    values = pamarm.model_params(model)["values"]
+    low, high = model.actuator_ctrlrange[:, 0], model.actuator_ctrlrange[:, 1]
+    middle, half = (low + high) / 2, (high - low) / 2
+    rng = np.random.default_rng(seed)
+    controls = middle + scale * half * rng.uniform(-1, 1, size=(150, model.nu))  # often out of range
+    data = mujoco.MjData(model)
+    pamarm.reset_data(model, data)
+    p_max = values["p_max"] if values["valve"] == "regulator" else values["supply_pressure"]
+    for u in controls:
+        data.ctrl[:] = u
+        mujoco.mj_step(model, data, nstep=5)
+        state = pamarm.read_state(model, data)
+        pressures = np.array([state[k] for k in ("p1a", "p1b", "p2a", "p2b")])
+        assert np.all(pressures >= 0.0) and np.all(pressures <= p_max), pressures
+
+
+_MODELS: dict[tuple[str, str], mujoco.MjModel] = {}
+
+
+def _model(profile: str, command: str) -> mujoco.MjModel:
+    if (profile, command) not in _MODELS:
+        _MODELS[profile, command] = pamarm.load_model(profile, command=command)
+    return _MODELS[profile, command]
+
+
+@pytest.mark.parametrize("joint", [1, 2])
+def test_steady_state_angle_rises_monotonically_with_voltage(festo, joint):
+    finals = []
+    for volts in (-6.0, -4.0, -2.0, 0.0, 2.0, 4.0, 6.0):
+        response = step_response(festo, joint, volts, duration=5.0, step_time=0.0)
+        finals.append(response.signals[f"q{joint}"][-1])
+    assert np.all(np.diff(finals) > math.radians(1.0)), np.degrees(finals)
+    assert finals[3] == pytest.approx(0.0, abs=1e-9)
+
+
+def _staircase_loop_at_zero(hysteresis: bool, hold: float = 8.0) -> float:
+    """Angle [deg] at 0 V after coming down from +6 V minus after coming up from -6 V."""
+    model = pamarm.load_model("festo", hysteresis=hysteresis)
+    data = mujoco.MjData(model)
+    pamarm.reset_data(model, data)
+    n = round(hold / model.opt.timestep)
+    angles = {}
+    for k, volts in enumerate((2, 4, 6, 4, 2, 0, -2, -4, -6, -4, -2, 0)):
+        data.ctrl[:] = [volts, 0.0]
+        mujoco.mj_step(model, data, nstep=n)
+        angles[k] = math.degrees(data.qpos[0])
+    return angles[5] - angles[11]
+
+
+def test_staircase_gives_hysteresis_loop_only_with_hysteresis_on():
+    assert _staircase_loop_at_zero(True) >= 0.5
+    assert abs(_staircase_loop_at_zero(False)) < 0.05
+
+
+def test_pressure_step_shows_documented_delay_and_lag():
+    for delay, lag in ((0.06, 0.06), (0.03, 0.15)):
+        model = pamarm.load_model("festo", transport_delay=delay, pressure_lag=lag, sample_period=0.001)
+        response = step_response(model, 1, 6.0, duration=1.5, step_time=0.5)
+        assert response.dead_time("p1a", share=1e-3) == pytest.approx(delay, abs=0.002)
+        # first order: 63.2 % of the change one time constant after the dead time
+        assert response.rise_time("p1a") == pytest.approx(delay + lag, rel=0.05)
+        assert response.signals["p1a"][-1] == pytest.approx(300e3 + 6 * 37.5e3, rel=1e-3)
+
+
+def test_positive_voltage_turns_each_joint_positive(festo, anh):
+    for model, volts in ((festo, 3.0), (anh, 5.4)):
+        for joint in (1, 2):
+            response = step_response(model, joint, volts, duration=2.0, step_time=0.2)
+            assert response.signals[f"q{joint}"][-1] > math.radians(2.0)
+
+
+def test_friction_grows_with_cocontraction():
+    model = pamarm.load_model("festo", command="muscle")
+    data = mujoco.MjData(model)
+    torques = []
+    for pressure in (100e3, 300e3, 500e3):
+        mujoco.mj_resetData(model, data)
+        data.act[0::2] = pressure  # equal pressures: the muscles' torques cancel, friction remains
+        data.qvel[:] = [0.5, 0.0]
+        mujoco.mj_forward(model, data)
+        torques.append(-data.qfrc_actuator[0])
+    assert torques[0] > 0 and np.all(np.diff(torques) > 0), torques
+
+
+def test_per_muscle_mode_exposes_four_inputs_and_cocontraction(festo):
+    model = _model("festo", "muscle")
+    assert model.nu == 4
+    data = mujoco.MjData(model)
+    pamarm.reset_data(model, data)
+    data.ctrl[:] = [8.0, 8.0, 5.0, 5.0]  # joint 1 stiffened symmetrically: it stays put
+    mujoco.mj_step(model, data, nstep=3000)
+    state = pamarm.read_state(model, data)
+    assert state["p1a"] == pytest.approx(480e3) and state["p1b"] == pytest.approx(480e3)
+    assert abs(state["q1"]) < 1e-6
+    assert {"u1a", "u1b", "u2a", "u2b", "L1a", "F2b"} <= set(state)
+    data.ctrl[:] = [8.0, 2.0, 5.0, 5.0]
+    mujoco.mj_step(model, data, nstep=3000)
+    assert pamarm.read_state(model, data)["q1"] > math.radians(5)
