@@ -12,44 +12,25 @@ process, in any thread. Actuators that are not pamarm's (no magic number) are le
 from __future__ import annotations
 
 import ctypes
-import glob
 import hashlib
-import os
 import sys
 from pathlib import Path
 
 import mujoco
 import numba
-from llvmlite import binding as llvm
+import numpy as np
 from numba import carray, types
 
 from pamarm import actuator_params, mjlayout, muscle
 from pamarm.actuator_params import MAGIC, SLOT, STATES_PER_MUSCLE
-from pamarm.pointers import address, f64_ptr, i32_ptr, i64_ptr, scratch_f64
+from pamarm.pointers import address, f64_ptr, i32_ptr, i64_ptr
 
 MODEL_FIELDS = (
     "actuator_user", "actuator_ctrladr", "actuator_actadr", "actuator_outadr",
-    "actuator_gear", "actuator_delay", "actuator_history",
+    "actuator_gear", "actuator_delay", "actuator_history", "actuator_historyadr",
 )
-DATA_FIELDS = ("ctrl", "act", "act_dot", "actuator_length", "actuator_velocity")
+DATA_FIELDS = ("ctrl", "act", "act_dot", "actuator_length", "actuator_velocity", "history")
 
-
-def _mujoco_library() -> ctypes.CDLL:
-    folder = os.path.dirname(mujoco.__file__)
-    names = sorted(glob.glob(os.path.join(folder, "libmujoco*.so*")) +
-                   glob.glob(os.path.join(folder, "libmujoco*.dylib")) +
-                   glob.glob(os.path.join(folder, "mujoco*.dll")))
-    if not names:
-        raise RuntimeError(f"cannot find the MuJoCo shared library in {folder}")
-    return ctypes.CDLL(names[0])
-
-
-# mj_readCtrl is linked by symbol name, not embedded as an address, so that numba can
-# cache the compiled callbacks (a ctypes pointer would make them uncacheable).
-llvm.add_symbol("mj_readCtrl", ctypes.cast(_mujoco_library().mj_readCtrl, ctypes.c_void_p).value)
-_read_ctrl = types.ExternalFunction(
-    "mj_readCtrl", types.int64(types.voidptr, types.voidptr, types.intc, types.float64, types.int64, types.intc)
-)
 
 _N_MUSCLES = SLOT["n_muscles"]
 _P_MAX = SLOT["p_max"]
@@ -59,8 +40,8 @@ _SIGNATURE = types.float64(types.voidptr, types.voidptr, types.intc)
 
 def _offsets() -> tuple[int, ...]:
     model = ("actuator_user", "nuser_actuator", "actuator_ctrladr", "actuator_actadr", "actuator_outadr",
-             "actuator_gear", "actuator_delay", "actuator_history", "opt.timestep")
-    data = ("time", "ctrl", "act", "act_dot", "actuator_length", "actuator_velocity")
+             "actuator_gear", "actuator_delay", "actuator_history", "actuator_historyadr", "opt.timestep")
+    data = ("time", "ctrl", "act", "act_dot", "actuator_length", "actuator_velocity", "history")
     return (tuple(mjlayout.offset("mjModel", f) for f in model)
             + tuple(mjlayout.offset("mjData", f) for f in data))
 
@@ -81,6 +62,39 @@ def _f64_field(base, byte_offset, n):
 @numba.njit(cache=True)
 def _i32_field(base, byte_offset, n):
     return carray(i32_ptr(carray(i64_ptr(base + byte_offset), 1)[0]), n)
+
+
+@numba.njit(cache=True)
+def delayed_ctrl(buffer, nsample, when, tolerance):
+    """Zero-order-hold read of one actuator's MuJoCo ctrl history at time ``when`` [s].
+
+    ``buffer`` is the actuator's slice of ``mjData.history``: a user slot, the index of
+    the newest sample, then ``nsample`` times and ``nsample`` values, a ring in time order.
+    Returns the value of the newest sample taken at or before ``when`` (the oldest when
+    all are later). Same answer as ``mj_readCtrl`` with zero-order hold, which the model
+    checks at load time, found by bisection instead of MuJoCo's slower general lookup.
+    """
+    newest = int(buffer[1])
+    times = buffer[2:2 + nsample]
+    values = buffer[2 + nsample:2 + 2 * nsample]
+    limit = when + tolerance
+    if times[newest] <= limit:
+        return values[newest]
+    oldest = newest + 1 if newest + 1 < nsample else 0
+    if times[oldest] > limit:
+        return values[oldest]
+    low, high = 0, nsample - 1  # logical indices from oldest: time(low) <= limit < time(high)
+    while high - low > 1:
+        mid = (low + high) >> 1
+        k = oldest + mid
+        if k >= nsample:
+            k -= nsample
+        if times[k] <= limit:
+            low = mid
+        else:
+            high = mid
+    k = oldest + low
+    return values[k - nsample if k >= nsample else k]
 
 
 @numba.njit(cache=True)
@@ -109,8 +123,8 @@ def _compile(offsets: tuple[int, ...], stamp: int):
     The offsets and the source stamp are closure variables: numba hashes them into the
     cache key, so a cached compile for another MuJoCo layout or older sources is never used.
     """
-    (M_USER, M_NUSER, M_CTRLADR, M_ACTADR, M_OUTADR, M_GEAR, M_DELAY, M_HISTORY, M_TIMESTEP,
-     D_TIME, D_CTRL, D_ACT, D_ACT_DOT, D_LENGTH, D_VELOCITY) = offsets
+    (M_USER, M_NUSER, M_CTRLADR, M_ACTADR, M_OUTADR, M_GEAR, M_DELAY, M_HISTORY, M_HISTORYADR, M_TIMESTEP,
+     D_TIME, D_CTRL, D_ACT, D_ACT_DOT, D_LENGTH, D_VELOCITY, D_HISTORY) = offsets
 
     @numba.cfunc(_SIGNATURE, nopython=True, cache=True)
     def act_dyn(m, d, i):
@@ -125,10 +139,11 @@ def _compile(offsets: tuple[int, ...], stamp: int):
         if delay > 0.0 and time < delay:
             u = prm[_U_NEUTRAL]  # no command has come through the transport delay yet
         elif delay > 0.0:
-            interp = _i32_field(m_addr, M_HISTORY, 2 * i + 2)[2 * i + 1]
-            slot = scratch_f64()
-            found = _read_ctrl(m, d, i, time, slot, interp)
-            u = carray(f64_ptr(found if found != 0 else slot), 1)[0]
+            nsample = _i32_field(m_addr, M_HISTORY, 2 * i + 2)[2 * i]
+            adr = _i32_field(m_addr, M_HISTORYADR, i + 1)[i]
+            buffer = _f64_field(d_addr, D_HISTORY, adr + 2 + 2 * nsample)[adr:]
+            dt = carray(f64_ptr(m_addr + M_TIMESTEP), 1)[0]
+            u = delayed_ctrl(buffer, nsample, time - delay, 1e-6 * dt)
         else:
             adr = _i32_field(m_addr, M_CTRLADR, i + 1)[i]
             u = _f64_field(d_addr, D_CTRL, adr + 1)[adr]
@@ -172,7 +187,7 @@ def _compile(offsets: tuple[int, ...], stamp: int):
 
 OFFSETS = _offsets()
 act_dyn, act_bias = _compile(OFFSETS, _source_stamp())
-_M_NUSER, _M_TIMESTEP, _D_TIME = OFFSETS[1], OFFSETS[8], OFFSETS[9]
+_M_NUSER, _M_TIMESTEP, _D_TIME = OFFSETS[1], OFFSETS[9], OFFSETS[10]
 
 _installed = False
 
@@ -222,3 +237,26 @@ def verify_layout(model: mujoco.MjModel, data: mujoco.MjData) -> None:
             raise mjlayout.LayoutError(
                 f"{name}: offset {byte_offset} does not hold the value {expected} in MuJoCo {mujoco.__version__}"
             )
+    _verify_history_reader(model)
+
+
+def _verify_history_reader(model: mujoco.MjModel) -> None:
+    """Check :func:`delayed_ctrl` against ``mj_readCtrl`` on a history filled with known samples."""
+    data = mujoco.MjData(model)
+    rng = np.random.default_rng(0)
+    for i in np.nonzero(model.actuator_delay > 0)[0]:
+        nsample = model.actuator_history[i, 0]
+        start = rng.uniform(0.0, 1.0)
+        times = start + model.opt.timestep * np.arange(nsample)
+        values = rng.normal(size=nsample)
+        mujoco.mj_initCtrlHistory(model, data, int(i), times, values.reshape(nsample, 1))
+        adr = model.actuator_historyadr[i]
+        buffer = data.history[adr:adr + 2 + 2 * nsample]
+        for when in (*(times + 0.3 * model.opt.timestep), times[0] - 1.0, times[-1] + 1.0):
+            theirs = mujoco.mj_readCtrl(model, data, int(i), when + model.actuator_delay[i], np.zeros(1), 0)[0]
+            ours = delayed_ctrl(buffer, nsample, when, 1e-6 * model.opt.timestep)
+            if ours != theirs:
+                raise mjlayout.LayoutError(
+                    f"mjData.history: pamarm's reader of the ctrl history disagrees with mj_readCtrl "
+                    f"({ours} != {theirs} at t = {when}) in MuJoCo {mujoco.__version__}"
+                )

@@ -1,0 +1,39 @@
+"""Benchmark: physics steps per second of the festo arm, PAM callbacks vs actuation disabled.
+
+    python scripts/bench_physics.py [--steps N] [--repeats R] [--json]
+
+Prints a Markdown table (or JSON) of steps/s in a Python loop and in mujoco.rollout with
+1 and 2 threads, and the ratios PAM / disabled (target: >= 0.8) and PAM / empty callbacks
+(MuJoCo's actuator pipeline kept, pamarm's muscle physics skipped).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+from pamarm.benchmarks import machine, physics_benchmark
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--steps", type=int, default=200_000, help="physics steps per measurement")
+    parser.add_argument("--repeats", type=int, default=5, help="repeats per variant (best is kept)")
+    parser.add_argument("--profile", default="festo")
+    parser.add_argument("--json", action="store_true", help="print JSON instead of a table")
+    args = parser.parse_args()
+    rows = physics_benchmark(steps=args.steps, repeats=args.repeats, profile=args.profile)
+    if args.json:
+        print(json.dumps({"machine": machine(), "rows": rows}, indent=2))
+        return
+    print(f"machine: {machine()}")
+    print("| runner | PAM callbacks [steps/s] | actuation disabled [steps/s] | empty callbacks [steps/s] "
+          "| ratio PAM/disabled | ratio PAM/empty |")
+    print("|---|---:|---:|---:|---:|---:|")
+    for row in rows:
+        print(f"| {row['runner']} | {row['pam_steps_per_s']:,.0f} | {row['disabled_steps_per_s']:,.0f} | "
+              f"{row['empty_steps_per_s']:,.0f} | {row['ratio']:.2f} | {row['ratio_empty']:.2f} |")
+
+
+if __name__ == "__main__":
+    main()
