@@ -34,7 +34,7 @@ def _best_rates(runs: dict[str, Callable[[], None]], steps: int, repeats: int) -
     return best
 
 
-def physics_benchmark(steps: int = 200_000, repeats: int = 5, nbatch: int = 8, profile: str = "festo") -> list[dict]:
+def physics_benchmark(steps: int = 100_000, repeats: int = 15, nbatch: int = 8, profile: str = "festo") -> list[dict]:
     """Steps per second with PAM callbacks and with ``mjDSBL_ACTUATION``, for each runner.
 
     A third variant keeps MuJoCo's actuator pipeline (transmission, ctrl history, force

@@ -17,8 +17,8 @@ from pamarm.benchmarks import machine, physics_benchmark
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--steps", type=int, default=200_000, help="physics steps per measurement")
-    parser.add_argument("--repeats", type=int, default=5, help="repeats per variant (best is kept)")
+    parser.add_argument("--steps", type=int, default=100_000, help="physics steps per measurement")
+    parser.add_argument("--repeats", type=int, default=15, help="repeats per variant (best is kept)")
     parser.add_argument("--profile", default="festo")
     parser.add_argument("--json", action="store_true", help="print JSON instead of a table")
     args = parser.parse_args()

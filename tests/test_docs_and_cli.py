@@ -1,0 +1,49 @@
+"""The command line and the parameter documentation, run for real."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pamarm
+from pamarm.cli import main
+from pamarm.paramdoc import parameter_table
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_models_readme_documents_every_parameter():
+    readme = (ROOT / "models" / "pam_arm" / "README.md").read_text()
+    assert parameter_table() in readme, "models/pam_arm/README.md is stale: regenerate with python -m pamarm.paramdoc"
+    for name in pamarm.PROFILES["festo"]:
+        assert f"`{name}`" in readme
+
+
+def test_info_lists_profiles_with_units(capsys):
+    assert main(["info"]) == 0
+    out = capsys.readouterr().out
+    assert "profile festo" in out and "profile anh" in out
+    assert "sprocket_radius" in out and " Pa/V " in out and "[seed]" in out
+
+
+def test_step_prints_response_and_settling_time(capsys):
+    assert main(["step", "--joint", "2", "--volts", "3", "--duration", "3", "--rows", "5"]) == 0
+    out = capsys.readouterr().out
+    assert "3 V step on joint 2" in out
+    assert "settling time (2 %)" in out and "dead time" in out and "q [deg]" in out
+
+
+def test_step_rejects_bad_input_with_a_message(capsys):
+    assert main(["step", "--set", "sprocket_radius=5"]) == 2
+    assert "outside its physical range [0.005, 0.1] m" in capsys.readouterr().err
+    assert main(["step", "--volts", "12"]) == 2
+    assert "outside joint 1's range [-10, 10] V" in capsys.readouterr().err
+    assert main(["step", "--set", "hysteresis"]) == 2
+    assert "NAME=VALUE" in capsys.readouterr().err
+
+
+def test_python_dash_m_runs_the_same_command_line():
+    result = subprocess.run([sys.executable, "-m", "pamarm", "info", "--profile", "anh"],
+                            capture_output=True, text=True, check=True, cwd=ROOT)
+    assert "profile anh" in result.stdout and "valve_conductance" in result.stdout
