@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import ctypes
 import hashlib
+import math
 import sys
 from pathlib import Path
 
@@ -147,6 +148,8 @@ def _compile(offsets: tuple[int, ...], stamp: int):
         else:
             adr = _i32_field(m_addr, M_CTRLADR, i + 1)[i]
             u = _f64_field(d_addr, D_CTRL, adr + 1)[adr]
+        if not math.isfinite(u):
+            u = prm[_U_NEUTRAL]  # MuJoCo flags the bad control (mjWARN_BADCTRL); the valve holds neutral
         q, qd, _ = _joint_state(m_addr, d_addr, i, M_OUTADR, M_GEAR, D_LENGTH, D_VELOCITY)
         dt = carray(f64_ptr(m_addr + M_TIMESTEP), 1)[0]
         actadr = _i32_field(m_addr, M_ACTADR, i + 1)[i]

@@ -139,3 +139,14 @@ def test_per_muscle_mode_exposes_four_inputs_and_cocontraction(festo):
     data.ctrl[:] = [8.0, 2.0, 5.0, 5.0]
     mujoco.mj_step(model, data, nstep=3000)
     assert pamarm.read_state(model, data)["q1"] > math.radians(5)
+
+
+def test_non_finite_voltage_is_flagged_and_the_valve_holds_neutral(festo):
+    data = mujoco.MjData(festo)
+    pamarm.reset_data(festo, data)
+    data.ctrl[:] = [float("nan"), float("inf")]
+    mujoco.mj_step(festo, data, nstep=300)
+    assert data.warning[mujoco.mjtWarning.mjWARN_BADCTRL].number > 0
+    assert np.all(np.isfinite(data.act)) and np.all(np.isfinite(data.qpos))
+    state = pamarm.read_state(festo, data)
+    assert state["p1a"] == pytest.approx(300e3) and state["p2b"] == pytest.approx(300e3)

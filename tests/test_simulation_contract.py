@@ -129,3 +129,25 @@ def test_model_carries_its_parameters(festo):
     meta = pamarm.model_params(pamarm.load_model("anh", command="muscle", payload_mass=1.5))
     assert meta["profile"] == "anh" and meta["command"] == "muscle"
     assert meta["values"]["payload_mass"] == 1.5 and meta["overrides"] == ["payload_mass"]
+
+
+def test_rollout_of_differently_parameterised_models_in_threads_matches_each_solo():
+    models = [pamarm.load_model("festo", pressure_lag=lag, payload_mass=mass)
+              for lag, mass in ((0.04, 0.2), (0.12, 1.5), (0.06, 0.5), (0.2, 0.0))]
+    spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+    initial, expected = [], []
+    controls = np.stack([_aprbs(600, 2, seed=20 + k, hold=90) for k in range(len(models))])
+    for model, u in zip(models, controls, strict=True):
+        data = mujoco.MjData(model)
+        pamarm.reset_data(model, data)
+        state0 = np.empty(mujoco.mj_stateSize(model, spec))
+        mujoco.mj_getState(model, data, state0, spec)
+        initial.append(state0)
+        with rollout.Rollout(nthread=0) as solo:
+            states, _ = solo.rollout(model, data, state0[None], u[None])
+        expected.append(states[0])
+    datas = [mujoco.MjData(models[0]) for _ in range(2)]
+    with rollout.Rollout(nthread=2) as pool:
+        states, _ = pool.rollout(models, datas, np.array(initial), controls)
+    assert np.array_equal(states, np.array(expected))
+    assert not np.array_equal(expected[0], expected[1])
