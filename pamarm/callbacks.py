@@ -39,12 +39,20 @@ _U_NEUTRAL = SLOT["u_neutral"]
 _SIGNATURE = types.float64(types.voidptr, types.voidptr, types.intc)
 
 
+_MODEL_OFFSETS = ("actuator_user", "nuser_actuator", "actuator_ctrladr", "actuator_actadr", "actuator_outadr",
+                  "actuator_gear", "actuator_delay", "actuator_history", "actuator_historyadr", "opt.timestep")
+_DATA_OFFSETS = ("time", "ctrl", "act", "act_dot", "actuator_length", "actuator_velocity", "history")
+_NAMES = _MODEL_OFFSETS + _DATA_OFFSETS
+# Positions in the offsets tuple, as plain ints for numba.
+_O_CTRLADR, _O_DELAY = _NAMES.index("actuator_ctrladr"), _NAMES.index("actuator_delay")
+_O_HISTORY, _O_HISTORYADR = _NAMES.index("actuator_history"), _NAMES.index("actuator_historyadr")
+_O_TIMESTEP, _O_TIME = _NAMES.index("opt.timestep"), _NAMES.index("time")
+_O_CTRL, _O_DHISTORY = _NAMES.index("ctrl"), _NAMES.index("history")
+
+
 def _offsets() -> tuple[int, ...]:
-    model = ("actuator_user", "nuser_actuator", "actuator_ctrladr", "actuator_actadr", "actuator_outadr",
-             "actuator_gear", "actuator_delay", "actuator_history", "actuator_historyadr", "opt.timestep")
-    data = ("time", "ctrl", "act", "act_dot", "actuator_length", "actuator_velocity", "history")
-    return (tuple(mjlayout.offset("mjModel", f) for f in model)
-            + tuple(mjlayout.offset("mjData", f) for f in data))
+    return (tuple(mjlayout.offset("mjModel", f) for f in _MODEL_OFFSETS)
+            + tuple(mjlayout.offset("mjData", f) for f in _DATA_OFFSETS))
 
 
 def _source_stamp() -> int:
@@ -118,46 +126,63 @@ def _joint_state(m_addr, d_addr, i, outadr_offset, gear_offset, length_offset, v
     return q, qd, gear
 
 
+@numba.njit(cache=True)
+def _valve_command(m_addr, d_addr, i, prm, o):
+    """The voltage [V] actuator ``i``'s valve sees now: the command of ``delay`` s ago.
+
+    ``o`` is the tuple of struct offsets of :func:`_offsets`.
+    """
+    delay = _f64_field(m_addr, o[_O_DELAY], i + 1)[i]
+    time = carray(f64_ptr(d_addr + o[_O_TIME]), 1)[0]
+    if delay > 0.0 and time < delay:
+        u = prm[_U_NEUTRAL]  # no command has come through the transport delay yet
+    elif delay > 0.0:
+        nsample = _i32_field(m_addr, o[_O_HISTORY], 2 * i + 2)[2 * i]
+        adr = _i32_field(m_addr, o[_O_HISTORYADR], i + 1)[i]
+        buffer = _f64_field(d_addr, o[_O_DHISTORY], adr + 2 + 2 * nsample)[adr:]
+        dt = carray(f64_ptr(m_addr + o[_O_TIMESTEP]), 1)[0]
+        u = delayed_ctrl(buffer, nsample, time - delay, 1e-6 * dt)
+    else:
+        adr = _i32_field(m_addr, o[_O_CTRLADR], i + 1)[i]
+        u = _f64_field(d_addr, o[_O_CTRL], adr + 1)[adr]
+    if not math.isfinite(u):
+        u = prm[_U_NEUTRAL]  # MuJoCo flags the bad control (mjWARN_BADCTRL); the valve holds neutral
+    return u
+
+@numba.njit(cache=True)
+def _muscle_states(m_addr, d_addr, i, prm, actadr_offset, field_offset):
+    """Actuator ``i``'s slice of ``act`` (or ``act_dot``): pressure, z for each muscle."""
+    actadr = _i32_field(m_addr, actadr_offset, i + 1)[i]
+    n = int(prm[_N_MUSCLES])
+    return _f64_field(d_addr, field_offset, actadr + STATES_PER_MUSCLE * n)[actadr:], n
+
+
 def _compile(offsets: tuple[int, ...], stamp: int):
     """Compile (or load from numba's cache) the two callbacks for these struct offsets.
 
     The offsets and the source stamp are closure variables: numba hashes them into the
     cache key, so a cached compile for another MuJoCo layout or older sources is never used.
     """
-    (M_USER, M_NUSER, M_CTRLADR, M_ACTADR, M_OUTADR, M_GEAR, M_DELAY, M_HISTORY, M_HISTORYADR, M_TIMESTEP,
-     D_TIME, D_CTRL, D_ACT, D_ACT_DOT, D_LENGTH, D_VELOCITY, D_HISTORY) = offsets
+    field = dict(zip(_NAMES, offsets, strict=True))
+    M_USER, M_NUSER, M_ACTADR = field["actuator_user"], field["nuser_actuator"], field["actuator_actadr"]
+    M_OUTADR, M_GEAR, M_TIMESTEP = field["actuator_outadr"], field["actuator_gear"], field["opt.timestep"]
+    D_ACT, D_ACT_DOT = field["act"], field["act_dot"]
+    D_LENGTH, D_VELOCITY = field["actuator_length"], field["actuator_velocity"]
 
     @numba.cfunc(_SIGNATURE, nopython=True, cache=True)
     def act_dyn(m, d, i):
         """Write act_dot of every muscle of actuator ``i``; returns 0 (ignored for actdim > 1)."""
-        m_addr = address(m)
-        d_addr = address(d)
+        m_addr, d_addr = address(m), address(d)
         prm = _params(m_addr, i, M_USER, M_NUSER)
         if prm.size == 0 or prm[0] != MAGIC or stamp == 0:
             return 0.0
-        delay = _f64_field(m_addr, M_DELAY, i + 1)[i]
-        time = carray(f64_ptr(d_addr + D_TIME), 1)[0]
-        if delay > 0.0 and time < delay:
-            u = prm[_U_NEUTRAL]  # no command has come through the transport delay yet
-        elif delay > 0.0:
-            nsample = _i32_field(m_addr, M_HISTORY, 2 * i + 2)[2 * i]
-            adr = _i32_field(m_addr, M_HISTORYADR, i + 1)[i]
-            buffer = _f64_field(d_addr, D_HISTORY, adr + 2 + 2 * nsample)[adr:]
-            dt = carray(f64_ptr(m_addr + M_TIMESTEP), 1)[0]
-            u = delayed_ctrl(buffer, nsample, time - delay, 1e-6 * dt)
-        else:
-            adr = _i32_field(m_addr, M_CTRLADR, i + 1)[i]
-            u = _f64_field(d_addr, D_CTRL, adr + 1)[adr]
-        if not math.isfinite(u):
-            u = prm[_U_NEUTRAL]  # MuJoCo flags the bad control (mjWARN_BADCTRL); the valve holds neutral
+        u = _valve_command(m_addr, d_addr, i, prm, offsets)
         q, qd, _ = _joint_state(m_addr, d_addr, i, M_OUTADR, M_GEAR, D_LENGTH, D_VELOCITY)
         dt = carray(f64_ptr(m_addr + M_TIMESTEP), 1)[0]
-        actadr = _i32_field(m_addr, M_ACTADR, i + 1)[i]
-        n = int(prm[_N_MUSCLES])
-        act = _f64_field(d_addr, D_ACT, actadr + STATES_PER_MUSCLE * n)
-        act_dot = _f64_field(d_addr, D_ACT_DOT, actadr + STATES_PER_MUSCLE * n)
+        act, n = _muscle_states(m_addr, d_addr, i, prm, M_ACTADR, D_ACT)
+        act_dot, _ = _muscle_states(m_addr, d_addr, i, prm, M_ACTADR, D_ACT_DOT)
         for j in range(n):
-            k = actadr + STATES_PER_MUSCLE * j
+            k = STATES_PER_MUSCLE * j
             eps = muscle.contraction(prm, j, q)
             eps_rate = muscle.contraction_rate(prm, j, qd)
             rate = muscle.pressure_rate(prm, j, u, act[k], eps, eps_rate)
@@ -169,18 +194,15 @@ def _compile(offsets: tuple[int, ...], stamp: int):
     @numba.cfunc(_SIGNATURE, nopython=True, cache=True)
     def act_bias(m, d, i):
         """The force of actuator ``i`` in actuation space: joint torque over the gear."""
-        m_addr = address(m)
-        d_addr = address(d)
+        m_addr, d_addr = address(m), address(d)
         prm = _params(m_addr, i, M_USER, M_NUSER)
         if prm.size == 0 or prm[0] != MAGIC or stamp == 0:
             return 0.0
         q, qd, gear = _joint_state(m_addr, d_addr, i, M_OUTADR, M_GEAR, D_LENGTH, D_VELOCITY)
-        actadr = _i32_field(m_addr, M_ACTADR, i + 1)[i]
-        n = int(prm[_N_MUSCLES])
-        act = _f64_field(d_addr, D_ACT, actadr + STATES_PER_MUSCLE * n)
+        act, n = _muscle_states(m_addr, d_addr, i, prm, M_ACTADR, D_ACT)
         torque = 0.0
         for j in range(n):
-            k = actadr + STATES_PER_MUSCLE * j
+            k = STATES_PER_MUSCLE * j
             t = muscle.tension(prm, act[k], act[k + 1], muscle.contraction(prm, j, q))
             torque += muscle.joint_torque(prm, j, t, qd)
         return torque / gear
@@ -190,7 +212,7 @@ def _compile(offsets: tuple[int, ...], stamp: int):
 
 OFFSETS = _offsets()
 act_dyn, act_bias = _compile(OFFSETS, _source_stamp())
-_M_NUSER, _M_TIMESTEP, _D_TIME = OFFSETS[1], OFFSETS[9], OFFSETS[10]
+_M_NUSER, _M_TIMESTEP, _D_TIME = OFFSETS[_NAMES.index("nuser_actuator")], OFFSETS[_O_TIMESTEP], OFFSETS[_O_TIME]
 
 _installed = False
 
