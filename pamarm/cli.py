@@ -62,6 +62,13 @@ def _step(args: argparse.Namespace) -> int:
     return 0
 
 
+def _positive_int(text: str) -> int:
+    value = int(text)
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be a whole number >= 1, got {text!r}")
+    return value
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the ``pamarm`` command."""
     parser = argparse.ArgumentParser(prog="pamarm", description="A MuJoCo testbed for PAM-driven robot arms.")
@@ -75,7 +82,7 @@ def build_parser() -> argparse.ArgumentParser:
     step.add_argument("--volts", type=float, default=4.0, help="step voltage [V] (default 4)")
     step.add_argument("--duration", type=float, default=4.0, help="time after the step [s]")
     step.add_argument("--settle", type=float, default=1.0, help="time at the centre voltage before the step [s]")
-    step.add_argument("--rows", type=int, default=20, help="about how many rows of the response to print")
+    step.add_argument("--rows", type=_positive_int, default=20, help="about how many rows of the response to print")
     step.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
                       help="override a profile parameter (repeatable), e.g. --set hysteresis=false")
     step.set_defaults(run=_step)

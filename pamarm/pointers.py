@@ -34,11 +34,3 @@ f64_ptr = _typed_pointer(types.float64)
 i64_ptr = _typed_pointer(types.int64)
 i32_ptr = _typed_pointer(types.int32)
 
-
-@intrinsic
-def scratch_f64(typingctx):
-    """Address of a stack slot for one double, valid for the rest of the calling function."""
-    def codegen(context, builder, signature, args):
-        slot = builder.alloca(ir.DoubleType())
-        return builder.ptrtoint(slot, ir.IntType(64))
-    return types.int64(), codegen

@@ -1,0 +1,25 @@
+"""A short run of the physics benchmark, so the script in scripts/ keeps working (no timing asserted)."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+from pamarm.benchmarks import physics_benchmark
+
+
+def test_physics_benchmark_reports_every_runner():
+    rows = physics_benchmark(steps=1600, repeats=1, nbatch=2)
+    assert [row["runner"] for row in rows] == [
+        "python loop (mj_step per step)", "mujoco.rollout, 1 thread", "mujoco.rollout, 2 threads"]
+    for row in rows:
+        assert row["pam_steps_per_s"] > 0 and row["disabled_steps_per_s"] > 0 and row["empty_steps_per_s"] > 0
+        assert row["ratio"] == row["pam_steps_per_s"] / row["disabled_steps_per_s"]
+
+
+def test_bench_script_prints_a_table():
+    script = Path(__file__).resolve().parents[1] / "scripts" / "bench_physics.py"
+    out = subprocess.run([sys.executable, str(script), "--steps", "1600", "--repeats", "1"],
+                         capture_output=True, text=True, check=True).stdout
+    assert "| runner |" in out and "mujoco.rollout, 2 threads" in out
