@@ -4,7 +4,8 @@
 ``mjData.act``; ``mjcb_act_bias`` returns the actuator's force from them. Both are numba
 ``cfunc``s installed through their ctypes pointers, so MuJoCo calls machine code without
 the GIL (a Python callable would take it on every call and break model compilation, MuJoCo
-issue #1014). They keep no state of their own: parameters come from
+issue #1014). They are compiled with numpy's error model, so no input can make them raise
+inside MuJoCo. They keep no state of their own: parameters come from
 ``mjModel.actuator_user`` and states from ``mjData.act``, so they serve every model in the
 process, in any thread. Actuators that are not pamarm's (no magic number) are left alone.
 """
@@ -63,17 +64,17 @@ def _source_stamp() -> int:
     return int.from_bytes(digest.digest()[:7], "little") + 1
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _f64_field(base, byte_offset, n):
     return carray(f64_ptr(carray(i64_ptr(base + byte_offset), 1)[0]), n)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _i32_field(base, byte_offset, n):
     return carray(i32_ptr(carray(i64_ptr(base + byte_offset), 1)[0]), n)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def delayed_ctrl(buffer, nsample, when, tolerance):
     """Zero-order-hold read of one actuator's MuJoCo ctrl history at time ``when`` [s].
 
@@ -106,7 +107,7 @@ def delayed_ctrl(buffer, nsample, when, tolerance):
     return values[k - nsample if k >= nsample else k]
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _params(m_addr, i, user_offset, nuser_offset):
     """Actuator ``i``'s row of ``actuator_user`` (empty when the model has none)."""
     nuser = carray(i64_ptr(m_addr + nuser_offset), 1)[0]
@@ -116,7 +117,7 @@ def _params(m_addr, i, user_offset, nuser_offset):
     return user[i * nuser:(i + 1) * nuser]
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _joint_state(m_addr, d_addr, i, outadr_offset, gear_offset, length_offset, velocity_offset):
     """Joint angle [rad], velocity [rad/s] and gear of the joint actuator ``i`` drives."""
     out = _i32_field(m_addr, outadr_offset, i + 1)[i]
@@ -126,7 +127,7 @@ def _joint_state(m_addr, d_addr, i, outadr_offset, gear_offset, length_offset, v
     return q, qd, gear
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _valve_command(m_addr, d_addr, i, prm, o):
     """The voltage [V] actuator ``i``'s valve sees now: the command of ``delay`` s ago.
 
@@ -149,7 +150,7 @@ def _valve_command(m_addr, d_addr, i, prm, o):
         u = prm[_U_NEUTRAL]  # MuJoCo flags the bad control (mjWARN_BADCTRL); the valve holds neutral
     return u
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _muscle_states(m_addr, d_addr, i, prm, actadr_offset, field_offset):
     """Actuator ``i``'s slice of ``act`` (or ``act_dot``): pressure, z for each muscle."""
     actadr = _i32_field(m_addr, actadr_offset, i + 1)[i]
@@ -169,7 +170,7 @@ def _compile(offsets: tuple[int, ...], stamp: int):
     D_ACT, D_ACT_DOT = field["act"], field["act_dot"]
     D_LENGTH, D_VELOCITY = field["actuator_length"], field["actuator_velocity"]
 
-    @numba.cfunc(_SIGNATURE, nopython=True, cache=True)
+    @numba.cfunc(_SIGNATURE, nopython=True, cache=True, error_model="numpy")
     def act_dyn(m, d, i):
         """Write act_dot of every muscle of actuator ``i``; returns 0 (ignored for actdim > 1)."""
         m_addr, d_addr = address(m), address(d)
@@ -191,7 +192,7 @@ def _compile(offsets: tuple[int, ...], stamp: int):
                                                  act[k + 1], -1.0, 1.0, dt)
         return 0.0
 
-    @numba.cfunc(_SIGNATURE, nopython=True, cache=True)
+    @numba.cfunc(_SIGNATURE, nopython=True, cache=True, error_model="numpy")
     def act_bias(m, d, i):
         """The force of actuator ``i`` in actuation space: joint torque over the gear."""
         m_addr, d_addr = address(m), address(d)

@@ -185,6 +185,8 @@ def _check_consistency(v: Mapping[str, Any]) -> None:
         raise ValueError(f"u_min ({v['u_min']} V) must be below u_max ({v['u_max']} V)")
     if v["muscle_u_min"] >= v["muscle_u_max"]:
         raise ValueError(f"muscle_u_min ({v['muscle_u_min']} V) must be below muscle_u_max ({v['muscle_u_max']} V)")
+    if v["valve_deadband"] >= v["valve_span"]:
+        raise ValueError(f"valve_deadband ({v['valve_deadband']} V) must be below valve_span ({v['valve_span']} V)")
     substeps = v["sample_period"] / v["timestep"]
     if abs(substeps - round(substeps)) > 1e-9 or round(substeps) < 1:
         raise ValueError(

@@ -107,6 +107,8 @@ def test_out_of_range_parameter_gives_range():
         pamarm.load_model("festo", pressure_lag=-1)
     with pytest.raises(ValueError, match=r"hysteresis.*True or False"):
         pamarm.load_model("festo", hysteresis="maybe")
+    with pytest.raises(ValueError, match=r"valve_deadband.*below valve_span"):
+        pamarm.load_model("anh", valve_deadband=2.0, valve_span=1.0)
     with pytest.raises(ValueError, match=r"joint_range.*at most"):
         pamarm.load_model("festo", joint_range=2.5)
 
