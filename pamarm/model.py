@@ -29,6 +29,20 @@ REST_KEY = "rest"
 _PAYLOAD_RADIUS = 0.04
 
 
+def build_spec(profile: str = "festo", command: str = "joint", **overrides: Any) -> mujoco.MjSpec:
+    """The uncompiled arm of ``profile`` (see :func:`load_model`); ``spec.to_xml()`` is its MJCF."""
+    if command not in COMMAND_MODES:
+        raise ValueError(f"unknown command mode {command!r}; choose one of {', '.join(COMMAND_MODES)}")
+    values = resolve(profile, overrides)
+    callbacks.install()
+    spec = mujoco.MjSpec.from_file(str(PAM_ARM / "scene.xml"))
+    _apply_plant(spec, values)
+    _apply_actuators(spec, values, command)
+    meta = {"profile": profile, "command": command, "overrides": sorted(overrides), "values": values}
+    spec.add_text(name=PARAMS_TEXT, data=json.dumps(meta, sort_keys=True))
+    return spec
+
+
 def load_model(profile: str = "festo", command: str = "joint", **overrides: Any) -> mujoco.MjModel:
     """Compile the PAM arm of ``profile`` ("festo" or "anh") with parameter ``overrides``.
 
@@ -46,18 +60,33 @@ def load_model(profile: str = "festo", command: str = "joint", **overrides: Any)
         ValueError: unknown profile, command mode or parameter name, or a value outside its
             physical range.
     """
-    if command not in COMMAND_MODES:
-        raise ValueError(f"unknown command mode {command!r}; choose one of {', '.join(COMMAND_MODES)}")
-    values = resolve(profile, overrides)
-    callbacks.install()
-    spec = mujoco.MjSpec.from_file(str(PAM_ARM / "scene.xml"))
-    _apply_plant(spec, values)
-    _apply_actuators(spec, values, command)
-    meta = {"profile": profile, "command": command, "overrides": sorted(overrides), "values": values}
-    spec.add_text(name=PARAMS_TEXT, data=json.dumps(meta, sort_keys=True))
+    return compile_spec(build_spec(profile, command, **overrides))
+
+
+def compile_spec(spec: mujoco.MjSpec) -> mujoco.MjModel:
+    """Compile a spec from :func:`build_spec` and check the callbacks' layout on it."""
     model = spec.compile()
     callbacks.verify_layout(model, mujoco.MjData(model))
     return model
+
+
+def model_from_xml(xml: str) -> mujoco.MjModel:
+    """Rebuild the model that wrote MJCF ``xml`` (a trace's ``model_xml``), bit for bit.
+
+    MuJoCo writes numbers to XML with limited precision, so the arm is rebuilt from the
+    parameters the XML carries in full precision (its ``pamarm_params`` text), not from
+    its rounded numbers.
+
+    Raises:
+        ValueError: if ``xml`` is not MJCF of a pamarm arm.
+    """
+    callbacks.install()
+    try:
+        written = mujoco.MjModel.from_xml_string(xml)
+    except ValueError as error:
+        raise ValueError(f"model XML does not compile: {error}") from None
+    meta = model_params(written)
+    return load_model(meta["profile"], meta["command"], **meta["values"])
 
 
 def model_params(model: mujoco.MjModel) -> dict[str, Any]:

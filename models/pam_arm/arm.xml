@@ -12,7 +12,9 @@
 -->
 <mujoco model="pam_arm">
   <compiler angle="radian" autolimits="true"/>
-  <option timestep="0.001" integrator="Euler"/>
+  <option timestep="0.001" integrator="Euler">
+    <flag contact="disable"/>  <!-- the arm touches nothing: skip collision detection -->
+  </option>
   <size nuser_actuator="39"/>
 
   <default>

@@ -1,0 +1,73 @@
+"""Domain randomisation: physical parameters drawn per episode, reproducibly from a seed.
+
+``DEFAULT_FACTORS`` scale each parameter's profile value by a factor drawn uniformly in
+[low, high]; explicit ranges give absolute bounds in the parameter's own unit instead.
+The drawn values go through the profile's validation like any override.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+from pamarm.profiles import PROFILES
+
+#: Multiplicative ranges [choice]: plausible unit-to-unit and day-to-day variation of a PAM arm.
+DEFAULT_FACTORS: dict[str, tuple[float, float]] = {
+    "payload_mass": (0.5, 2.0),
+    "upper_mass": (0.9, 1.1),
+    "lower_mass": (0.9, 1.1),
+    "pressure_lag": (0.7, 1.5),
+    "transport_delay": (0.7, 1.3),
+    "joint_damping": (0.5, 2.0),
+    "friction_static": (0.5, 2.0),
+    "friction_cocontraction": (0.5, 2.0),
+    "hysteresis_force": (0.5, 1.5),
+    "nominal_force": (0.9, 1.1),
+    "valve_conductance": (0.7, 1.3),
+}
+
+
+def parse_range(text: str) -> tuple[str, tuple[float, float]]:
+    """``"NAME=LOW:HIGH"`` (absolute bounds) to ``(name, (low, high))``."""
+    name, sep, bounds = text.partition("=")
+    low, colon, high = bounds.partition(":")
+    try:
+        if not sep or not colon:
+            raise ValueError
+        return name.strip(), (float(low), float(high))
+    except ValueError:
+        raise ValueError(f"a randomisation range is NAME=LOW:HIGH, got {text!r}") from None
+
+
+def draw(profile: str, rng: np.random.Generator, ranges: Mapping[str, tuple[float, float]] | None = None,
+         base: Mapping[str, Any] | None = None) -> dict[str, float]:
+    """Parameter values for one episode.
+
+    Args:
+        profile: the profile whose values the default factors scale.
+        rng: the episode's random generator.
+        ranges: absolute ``{name: (low, high)}`` bounds; ``None`` uses ``DEFAULT_FACTORS``.
+        base: values to scale instead of the profile's (e.g. the user's overrides).
+
+    Raises:
+        ValueError: an unknown parameter, a non-numeric one, or low > high.
+    """
+    params = PROFILES[profile]
+    values = {name: p.value for name, p in params.items()} | dict(base or {})
+    drawn: dict[str, float] = {}
+    if ranges is None:
+        for name, (low, high) in DEFAULT_FACTORS.items():
+            drawn[name] = float(values[name]) * float(rng.uniform(low, high))
+        return drawn
+    for name, (low, high) in ranges.items():
+        if name not in params:
+            raise ValueError(f"cannot randomise unknown parameter {name!r}; valid names: {', '.join(params)}")
+        if isinstance(params[name].value, (bool, str)):
+            raise ValueError(f"cannot randomise {name!r}: it is not a number")
+        if low > high:
+            raise ValueError(f"randomisation range of {name!r}: low ({low}) exceeds high ({high})")
+        drawn[name] = float(rng.uniform(low, high))
+    return drawn

@@ -1,0 +1,242 @@
+"""Headless data generation: a signal (or logged voltages) through the arm into a trace.
+
+The physics runs in a compiled loop (:mod:`pamarm.stepping`) one block of samples at a
+time, so no Python runs per sample or physics step and memory stays constant however
+long the run.
+Sample k holds the state at t = k * sample_period and the voltage applied from then on.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures
+import multiprocessing
+import os
+import sys
+import time
+from collections.abc import Callable, Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import mujoco
+import numpy as np
+
+import pamarm
+from pamarm import randomisation
+from pamarm.model import MUSCLES, _muscle_index, build_spec, compile_spec, model_params
+from pamarm.signals import PRESETS, SignalSpec, default_spec
+from pamarm.stepping import run_samples
+from pamarm.trace import TraceWriter, partial_path
+
+BLOCK = 2048
+
+
+def columns_for(command: str) -> tuple[str, ...]:
+    """Trace columns of a run in ``command`` mode."""
+    inputs = ("u1", "u2") if command == "joint" else tuple(f"u{m}" for m in MUSCLES)
+    return (*inputs, "q1", "q2", "qd1", "qd2", "p1a", "p1b", "p2a", "p2b", "dp1", "dp2")
+
+
+def load_inputs(path: str | os.PathLike, n_inputs: int) -> np.ndarray:
+    """Voltages [V] from a ``.npy`` file or a CSV (optional header row), shape (n, n_inputs).
+
+    Raises:
+        ValueError: naming the file and what is wrong (shape, non-finite value and where).
+    """
+    path = Path(path)
+    if path.suffix.lower() == ".npy":
+        try:
+            values = np.load(path, allow_pickle=False)
+        except (OSError, ValueError) as error:
+            raise ValueError(f"{path}: not a readable .npy array ({error})") from None
+    else:
+        try:
+            with open(path) as f:
+                first = f.readline()
+            skip = 0 if _is_numeric_row(first) else 1
+            values = np.loadtxt(path, delimiter=",", skiprows=skip, ndmin=2)
+        except (OSError, ValueError) as error:
+            raise ValueError(f"{path}: not a numeric CSV of voltages ({error})") from None
+    values = np.asarray(values, dtype=float)
+    if values.ndim == 1:
+        values = values[:, None]
+    if values.ndim != 2 or values.shape[1] != n_inputs or values.shape[0] < 1:
+        raise ValueError(f"{path}: need {n_inputs} voltage column(s), one row per sample; got shape {values.shape}")
+    bad = np.argwhere(~np.isfinite(values))
+    if bad.size:
+        row, col = bad[0]
+        raise ValueError(f"{path}: non-finite voltage {values[row, col]} at row {row}, column {col + 1}")
+    return values
+
+
+def _is_numeric_row(line: str) -> bool:
+    try:
+        [float(x) for x in line.split(",")]
+        return True
+    except ValueError:
+        return False
+
+
+class Progress:
+    """A periodic progress line on stderr (at most one a second); silent when ``quiet``."""
+
+    def __init__(self, total: int, label: str, quiet: bool = False):
+        self.total, self.label, self.quiet = total, label, quiet
+        self._start = self._last = time.perf_counter()
+
+    def update(self, done: int) -> None:
+        now = time.perf_counter()
+        if self.quiet or (now - self._last < 1.0 and done < self.total):
+            return
+        self._last = now
+        print(f"{self.label}: {done}/{self.total} samples ({100 * done / self.total:.0f} %), "
+              f"{now - self._start:.1f} s", file=sys.stderr, flush=True)
+
+
+def simulate(output: str | os.PathLike, profile: str = "festo", signal: SignalSpec | str | None = None,
+             samples: int | None = None, duration: float | None = None, seed: int = 0, command: str = "joint",
+             overrides: Mapping[str, Any] | None = None, inputs: np.ndarray | None = None,
+             randomise: bool | Mapping[str, tuple[float, float]] = False, foxglove: bool = False,
+             quiet: bool = True, block: int = BLOCK) -> Path:
+    """Simulate the arm and write a trace; returns the trace's path.
+
+    Args:
+        output: trace file to write (``.mcap``); written as ``<output>.partial`` until complete.
+        profile: "festo" or "anh".
+        signal: a :class:`SignalSpec`, a signal kind (the profile's defaults), or a preset
+            name; ignored when ``inputs`` is given. Default: the profile's first preset signal.
+        samples: number of samples; or ``duration`` [s]; a preset gives its own.
+        seed: seeds the signal and the randomisation: same arguments, same trace, bit for bit.
+        command: "joint" or "muscle" command mode.
+        overrides: parameter overrides, as for :func:`pamarm.load_model`.
+        inputs: voltages (n, nu) to replay instead of a signal, e.g. a real experiment's.
+        randomise: True for the default ranges, or ``{name: (low, high)}`` absolute bounds.
+        foxglove: also write the per-sample protobuf channel.
+        quiet: no progress lines.
+    """
+    overrides = dict(overrides or {})
+    preset = PRESETS.get(signal) if isinstance(signal, str) else None
+    if preset is not None:
+        if preset.profile != profile:
+            raise ValueError(f"preset {preset.name!r} is for the {preset.profile!r} profile, not {profile!r}")
+        if samples is None and duration is None:
+            samples = preset.samples
+    rng = np.random.default_rng([seed, 1])
+    drawn = {}
+    if randomise:
+        drawn = randomisation.draw(profile, rng, None if randomise is True else randomise, base=overrides)
+    spec = build_spec(profile, command, **{**overrides, **drawn})
+    model = compile_spec(spec)
+    values = model_params(model)["values"]
+    period = values["sample_period"]
+    if inputs is not None:
+        u = np.asarray(inputs, dtype=float)
+        if u.ndim == 1:
+            u = u[:, None]
+        if u.shape[1] != model.nu or not np.all(np.isfinite(u)):
+            raise ValueError(f"inputs must be finite voltages of shape (n, {model.nu}), got {u.shape}")
+        signal_meta: dict[str, Any] = {"kind": "replay", "samples": len(u)}
+    else:
+        n = _sample_count(samples, duration, period)
+        if preset is not None:
+            spec_signal = preset.spec(seed)
+        elif isinstance(signal, SignalSpec):
+            spec_signal = signal
+        else:
+            spec_signal = default_spec(profile, signal or "aprbs" if profile == "festo" else signal or "prbs",
+                                       n_inputs=model.nu, seed=seed)
+        if len(spec_signal.channels) != model.nu:
+            raise ValueError(f"the signal has {len(spec_signal.channels)} input(s), the model takes {model.nu}")
+        u = spec_signal.generate(n, period)
+        signal_meta = {**spec_signal.to_json(), **({"preset": preset.name} if preset else {})}
+    low, high = model.actuator_ctrlrange[:, 0], model.actuator_ctrlrange[:, 1]
+    clipped = int(np.count_nonzero((u < low) | (u > high)))
+    meta = {
+        "profile": profile, "command": command, "seed": seed, "signal": signal_meta,
+        "params": values, "overrides": overrides, "randomised": drawn, "clipped_inputs": clipped,
+        "pamarm_version": pamarm.__version__, "mujoco_version": mujoco.__version__,
+    }
+    with TraceWriter(output, columns_for(command), period, meta, spec.to_xml(), foxglove=foxglove) as writer:
+        _run(model, u, writer.append, Progress(len(u), f"simulate {Path(output).name}", quiet), block)
+    return Path(output)
+
+
+def _sample_count(samples: int | None, duration: float | None, period: float) -> int:
+    if samples is not None and duration is not None:
+        raise ValueError("give samples or duration, not both")
+    if samples is not None:
+        if isinstance(samples, bool) or int(samples) != samples or samples < 1:
+            raise ValueError(f"samples must be a whole number >= 1, got {samples!r}")
+        return int(samples)
+    if duration is not None:
+        if not np.isfinite(duration) or duration <= 0:
+            raise ValueError(f"duration must be a positive number of seconds, got {duration!r}")
+        return max(1, round(duration / period))
+    raise ValueError("give samples, duration or a preset")
+
+
+def _run(model: mujoco.MjModel, u: np.ndarray, emit: Callable[[np.ndarray], None], progress: Progress,
+         block: int) -> None:
+    substeps = round(model_params(model)["values"]["sample_period"] / model.opt.timestep)
+    data = mujoco.MjData(model)
+    pamarm.reset_data(model, data)
+    pressure = np.array([adr for _, _, _, adr in _muscle_index(model)])
+    for start in range(0, len(u), block):
+        chunk = u[start:start + block]
+        x = run_samples(model, data, chunk, substeps, pressure)
+        dp = np.column_stack([x[:, 4] - x[:, 5], x[:, 6] - x[:, 7]])
+        emit(np.hstack([chunk, x, dp]))
+        progress.update(start + len(chunk))
+
+
+def episode_seed(seed: int, episode: int) -> int:
+    """Seed of episode ``episode`` of a multi-episode run: independent of the worker count."""
+    return int(np.random.SeedSequence([seed, episode]).generate_state(1)[0])
+
+
+def episode_path(output: str | os.PathLike, episode: int, episodes: int) -> Path:
+    output = Path(output)
+    if episodes == 1:
+        return output
+    return output.with_name(f"{output.stem}-{episode:03d}{output.suffix or '.mcap'}")
+
+
+def _episode(args: tuple[str, dict[str, Any]]) -> str:
+    path, kwargs = args
+    return str(simulate(path, **kwargs))
+
+
+def simulate_many(output: str | os.PathLike, episodes: int, workers: int = 1, seed: int = 0, quiet: bool = True,
+                  **kwargs: Any) -> list[Path]:
+    """``episodes`` traces ``<stem>-000.mcap`` ... in ``workers`` processes; episode i uses :func:`episode_seed`.
+
+    A finished episode's trace is complete whatever happens to the others; an interrupted
+    one stays as ``<name>.partial`` for ``pamarm.trace.read(..., recover=True)``.
+    """
+    if isinstance(episodes, bool) or int(episodes) != episodes or episodes < 1:
+        raise ValueError(f"episodes must be a whole number >= 1, got {episodes!r}")
+    if isinstance(workers, bool) or int(workers) != workers or workers < 1:
+        raise ValueError(f"workers must be a whole number >= 1, got {workers!r}")
+    jobs = [(str(episode_path(output, i, episodes)), {**kwargs, "seed": episode_seed(seed, i) if episodes > 1 else seed,
+                                                      "quiet": quiet or workers > 1})
+            for i in range(episodes)]
+    if workers == 1:
+        return [Path(_episode(job)) for job in jobs]
+    done: list[Path] = []
+    context = multiprocessing.get_context("spawn")
+    with concurrent.futures.ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
+        futures = {pool.submit(_episode, job): job[0] for job in jobs}
+        try:
+            for future in concurrent.futures.as_completed(futures):
+                done.append(Path(future.result()))
+                if not quiet:
+                    print(f"simulate: {len(done)}/{episodes} episodes done ({done[-1].name})", file=sys.stderr)
+        except BaseException:
+            for future in futures:
+                future.cancel()
+            raise
+    return sorted(done)
+
+
+def interrupted_partials(paths: Sequence[str | os.PathLike]) -> list[Path]:
+    """The ``.partial`` files left for ``paths`` (traces that did not complete)."""
+    return [partial_path(p) for p in paths if partial_path(p).exists()]

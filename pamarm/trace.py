@@ -1,0 +1,337 @@
+"""The trace file: MCAP with columnar blocks, self-describing, safe to interrupt.
+
+Layout (documented for plain ``mcap`` readers in ``docs/trace-format.md``):
+
+- header profile ``pamarm``; a metadata record ``pamarm.trace`` (sample period, columns,
+  units, the arm's profile and parameters, seed, signal, versions) before any data;
+- channel ``/pamarm/columns`` (schema ``pamarm.ColumnBlock``, encoding ``pamarm.columns/1``):
+  each message is one block of consecutive samples, little-endian, column-major float64;
+- optionally channel ``/pamarm/samples``: one protobuf ``pamarm.Sample`` per sample (for
+  Foxglove and Rerun's MCAP importer);
+- attachment ``model.xml``: the MJCF that produced the trace;
+- a metadata record ``pamarm.end`` with the sample count, written when the trace is complete.
+
+Writing goes to ``<name>.partial`` and is renamed to ``<name>`` only when complete.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import hashlib
+import json
+import os
+import struct
+import warnings
+from collections.abc import Iterator, Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from mcap.exceptions import McapError
+from mcap.records import Attachment, Channel, DataEnd, Footer, Header, Message, Metadata, Schema
+from mcap.stream_reader import StreamReader
+from mcap.writer import CompressionType, Writer
+
+PROFILE = "pamarm"
+TOPIC = "/pamarm/columns"
+SAMPLES_TOPIC = "/pamarm/samples"
+SCHEMA = "pamarm.ColumnBlock"
+ENCODING = "pamarm.columns/1"
+META = "pamarm.trace"
+END = "pamarm.end"
+MODEL_ATTACHMENT = "model.xml"
+PARTIAL_SUFFIX = ".partial"
+_BLOCK_HEADER = struct.Struct("<4sHHIQ")  # magic, version, column count, sample count, first sample index
+_BLOCK_MAGIC = b"PAMB"
+_BLOCK_VERSION = 1
+
+UNITS: dict[str, str] = {
+    **{f"u{k}": "V" for k in ("1", "2", "1a", "1b", "2a", "2b")},
+    "q1": "rad", "q2": "rad", "qd1": "rad/s", "qd2": "rad/s",
+    **{f"p{k}": "Pa" for k in ("1a", "1b", "2a", "2b")}, "dp1": "Pa", "dp2": "Pa",
+}
+
+
+class TraceError(Exception):
+    """A trace file is truncated, corrupted, foreign or otherwise unreadable."""
+
+
+def partial_path(path: str | os.PathLike) -> Path:
+    """Where a trace is written until it is complete."""
+    path = Path(path)
+    return path.with_name(path.name + PARTIAL_SUFFIX)
+
+
+class TraceWriter:
+    """Stream blocks of samples into a trace; constant memory, nothing lost on interruption.
+
+    Use as a context manager. On a clean exit the file is completed and renamed from
+    ``<path>.partial`` to ``<path>``; on an exception (Ctrl-C included) the partial file
+    stays, with every block written so far, for ``read(..., recover=True)``.
+    """
+
+    def __init__(self, path: str | os.PathLike, columns: Sequence[str], sample_period: float,
+                 meta: Mapping[str, Any], model_xml: str | None = None, foxglove: bool = False,
+                 units: Mapping[str, str] | None = None):
+        if sample_period <= 0 or not np.isfinite(sample_period):
+            raise ValueError(f"sample_period must be a positive number of seconds, got {sample_period!r}")
+        if len(set(columns)) != len(columns) or not columns:
+            raise ValueError(f"columns must be distinct names, got {list(columns)!r}")
+        self.path = Path(path)
+        self.partial = partial_path(self.path)
+        self.columns = tuple(columns)
+        self.sample_period = float(sample_period)
+        self.samples = 0
+        units = {**UNITS, **(units or {})}
+        self._file = open(self.partial, "wb")  # noqa: SIM115 - closed in close()/__exit__
+        self._writer = Writer(self._file, chunk_size=1, compression=CompressionType.ZSTD, enable_data_crcs=True)
+        self._writer.start(profile=PROFILE, library="pamarm")
+        header = {
+            "sample_period": repr(self.sample_period),
+            "columns": json.dumps(self.columns),
+            "units": json.dumps({c: units.get(c, "") for c in self.columns}),
+        }
+        header.update({k: v if isinstance(v, str) else json.dumps(v, sort_keys=True) for k, v in meta.items()})
+        if model_xml is not None:
+            header["model_sha256"] = hashlib.sha256(model_xml.encode()).hexdigest()
+        self._writer.add_metadata(META, header)
+        schema = self._writer.register_schema(SCHEMA, ENCODING, json.dumps(
+            {"layout": "header <4sHHIQ (b'PAMB', version, ncols, nsamples, first_index) then ncols x nsamples "
+                       "float64 little-endian, column-major", "columns": self.columns}).encode())
+        self._channel = self._writer.register_channel(TOPIC, ENCODING, schema)
+        self._samples = _ProtobufSamples(self._writer, self.columns) if foxglove else None
+        if model_xml is not None:
+            data = model_xml.encode()
+            self._writer.add_attachment(0, 0, MODEL_ATTACHMENT, "application/xml", data)
+        self._file.flush()
+
+    def append(self, block: np.ndarray) -> None:
+        """Append samples: ``block`` of shape (n, number of columns), SI units."""
+        block = np.asarray(block, dtype="<f8")
+        if block.ndim != 2 or block.shape[1] != len(self.columns):
+            raise ValueError(f"block must have shape (n, {len(self.columns)}), got {block.shape}")
+        payload = _BLOCK_HEADER.pack(_BLOCK_MAGIC, _BLOCK_VERSION, block.shape[1], block.shape[0], self.samples)
+        payload += np.ascontiguousarray(block.T).tobytes()
+        log_time = round(self.samples * self.sample_period * 1e9)
+        self._writer.add_message(self._channel, log_time=log_time, data=payload, publish_time=log_time,
+                                 sequence=self.samples)
+        if self._samples is not None:
+            self._samples.add(block, self.samples, self.sample_period)
+        self.samples += block.shape[0]
+        self._file.flush()
+
+    def close(self) -> Path:
+        """Complete the trace and move it to its final name; returns that path."""
+        self._writer.add_metadata(END, {"samples": str(self.samples)})
+        self._writer.finish()
+        self._file.close()
+        os.replace(self.partial, self.path)
+        return self.path
+
+    def abandon(self) -> None:
+        """Stop writing; the partial file keeps every block appended so far."""
+        with contextlib.suppress(Exception):
+            self._file.flush()
+        self._file.close()
+
+    def __enter__(self) -> TraceWriter:
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        if exc_type is None:
+            self.close()
+        else:
+            self.abandon()
+
+
+class _ProtobufSamples:
+    """The optional per-sample protobuf channel: message ``pamarm.Sample`` with one double per column."""
+
+    def __init__(self, writer: Writer, columns: Sequence[str]):
+        try:
+            from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
+        except ImportError:
+            raise RuntimeError("the per-sample protobuf channel needs the 'protobuf' package "
+                               "(pip install 'pamarm[foxglove]')") from None
+        file = descriptor_pb2.FileDescriptorProto(name="pamarm_sample.proto", package="pamarm", syntax="proto3")
+        message = file.message_type.add(name="Sample")
+        for number, name in enumerate(("t", *columns), start=1):
+            message.field.add(name=name, number=number, type=descriptor_pb2.FieldDescriptorProto.TYPE_DOUBLE,
+                              label=descriptor_pb2.FieldDescriptorProto.LABEL_OPTIONAL)
+        pool = descriptor_pool.DescriptorPool()
+        pool.Add(file)
+        self._cls = message_factory.GetMessageClass(pool.FindMessageTypeByName("pamarm.Sample"))
+        self._names = ("t", *columns)
+        schema = writer.register_schema("pamarm.Sample", "protobuf",
+                                        descriptor_pb2.FileDescriptorSet(file=[file]).SerializeToString())
+        self._channel = writer.register_channel(SAMPLES_TOPIC, "protobuf", schema)
+        self._writer = writer
+
+    def add(self, block: np.ndarray, first: int, period: float) -> None:
+        for k, row in enumerate(block.tolist()):
+            index = first + k
+            t = index * period
+            message = self._cls(**dict(zip(self._names, (t, *row), strict=True)))
+            ns = round(t * 1e9)
+            self._writer.add_message(self._channel, log_time=ns, data=message.SerializeToString(),
+                                     publish_time=ns, sequence=index)
+
+
+class Trace:
+    """A trace read back: columns as 1-D float64 arrays, metadata, and the MJCF that made it.
+
+    Attributes:
+        path: the file read.
+        columns: column names in file order.
+        meta: the ``pamarm.trace`` metadata, JSON values decoded.
+        model_xml: the MJCF attachment, or ``None`` when the trace has none.
+        sample_period: seconds between samples.
+        complete: False when read with ``recover=True`` from an interrupted file.
+    """
+
+    def __init__(self, path: Path, columns: tuple[str, ...], data: np.ndarray, meta: dict[str, Any],
+                 model_xml: str | None, complete: bool):
+        self.path = path
+        self.columns = columns
+        self._data = data
+        self.meta = meta
+        self.model_xml = model_xml
+        self.sample_period = float(meta["sample_period"])
+        self.complete = complete
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        try:
+            return self._data[self.columns.index(name)]
+        except ValueError:
+            raise KeyError(f"{self.path.name} has no column {name!r}; columns: {', '.join(self.columns)}") from None
+
+    def __contains__(self, name: object) -> bool:
+        return name in self.columns
+
+    def __len__(self) -> int:
+        return self._data.shape[1]
+
+    @property
+    def t(self) -> np.ndarray:
+        """Sample times [s] from 0."""
+        return np.arange(len(self)) * self.sample_period
+
+    @property
+    def units(self) -> dict[str, str]:
+        return dict(self.meta.get("units", {}))
+
+    def to_array(self, names: Sequence[str] | None = None) -> np.ndarray:
+        """Columns ``names`` (default: all) as an array of shape (samples, len(names))."""
+        names = list(self.columns if names is None else names)
+        return np.column_stack([self[n] for n in names])
+
+
+def _decode_meta(record: Metadata) -> dict[str, Any]:
+    meta: dict[str, Any] = {}
+    for key, value in record.metadata.items():
+        try:
+            meta[key] = json.loads(value)
+        except json.JSONDecodeError:
+            meta[key] = value
+    return meta
+
+
+def _records(path: Path) -> Iterator[object]:
+    with open(path, "rb") as f:
+        yield from StreamReader(f, validate_crcs=True).records
+
+
+def read(path: str | os.PathLike, recover: bool = False) -> Trace:
+    """Read a trace. CRCs are validated; anything wrong raises :class:`TraceError`.
+
+    With ``recover=True`` a truncated or interrupted file (such as ``<name>.partial``)
+    gives every complete block written before the damage, with a warning saying how many
+    samples were kept.
+    """
+    path = Path(path)
+    if not path.exists():
+        hint = f" (an interrupted run leaves {partial_path(path).name})" if partial_path(path).exists() else ""
+        raise TraceError(f"{path}: no such file{hint}")
+    meta: dict[str, Any] | None = None
+    end: dict[str, Any] | None = None
+    model_xml = None
+    channels: dict[int, str] = {}
+    blocks: list[np.ndarray] = []
+    samples = 0
+    problem = None
+    footer = False
+    try:
+        for record in _records(path):
+            if isinstance(record, Header):
+                if record.profile != PROFILE:
+                    raise TraceError(f"{path}: not a pamarm trace (MCAP profile {record.profile!r})")
+            elif isinstance(record, Metadata) and record.name == META:
+                meta = _decode_meta(record)
+            elif isinstance(record, Metadata) and record.name == END:
+                end = _decode_meta(record)
+            elif isinstance(record, Channel):
+                channels[record.id] = record.topic
+            elif isinstance(record, Message) and channels.get(record.channel_id) == TOPIC:
+                if meta is None:
+                    raise TraceError(f"{path}: data before the pamarm.trace metadata record")
+                block = _decode_block(path, record.data, len(meta["columns"]), samples)
+                blocks.append(block)
+                samples += block.shape[1]
+            elif isinstance(record, Attachment) and record.name == MODEL_ATTACHMENT:
+                model_xml = _checked_model(path, record.data, meta)
+            elif isinstance(record, Footer):
+                footer = True
+            elif isinstance(record, (Schema, DataEnd)):
+                pass
+    except TraceError as error:
+        problem = str(error)
+    except (McapError, ValueError, struct.error, EOFError, KeyError, UnicodeDecodeError, OSError) as error:
+        problem = f"{path}: corrupt or truncated MCAP after {samples} samples ({type(error).__name__}: {error})"
+    except Exception as error:  # zstandard and lz4 raise their own error types
+        problem = f"{path}: corrupt or truncated MCAP after {samples} samples ({type(error).__name__}: {error})"
+    if problem is None and meta is None:
+        problem = f"{path}: no pamarm.trace metadata record (not a pamarm trace?)"
+    if problem is None and (end is None or not footer):
+        problem = f"{path}: incomplete trace (no end record): the run that wrote it was interrupted"
+    if problem is None and int(end["samples"]) != samples:
+        problem = f"{path}: the end record counts {end['samples']} samples but the blocks hold {samples}"
+    if problem is not None:
+        if not recover or meta is None:
+            raise TraceError(problem + ("" if recover else "; read(..., recover=True) keeps the complete blocks"))
+        warnings.warn(f"{problem}; recovered {samples} samples", stacklevel=2)
+    columns = tuple(meta["columns"])
+    data = np.concatenate(blocks, axis=1) if blocks else np.zeros((len(columns), 0))
+    return Trace(path, columns, data, meta, model_xml, complete=problem is None)
+
+
+def _checked_model(path: Path, data: bytes, meta: dict[str, Any] | None) -> str:
+    # mcap's reader skips attachment CRCs, so the metadata carries the model's own digest.
+    if meta is not None and meta.get("model_sha256") not in (None, hashlib.sha256(data).hexdigest()):
+        raise TraceError(f"{path}: the {MODEL_ATTACHMENT} attachment does not match its recorded SHA-256")
+    return data.decode()
+
+
+def _decode_block(path: Path, payload: bytes, ncols: int, expected_first: int) -> np.ndarray:
+    if len(payload) < _BLOCK_HEADER.size:
+        raise TraceError(f"{path}: a data block is shorter than its header")
+    magic, version, cols, n, first = _BLOCK_HEADER.unpack_from(payload)
+    if magic != _BLOCK_MAGIC or version != _BLOCK_VERSION:
+        raise TraceError(f"{path}: unknown block format {magic!r} version {version}")
+    if cols != ncols:
+        raise TraceError(f"{path}: a block has {cols} columns, the metadata names {ncols}")
+    if first != expected_first:
+        raise TraceError(f"{path}: block starting at sample {first} follows sample {expected_first - 1}")
+    if len(payload) != _BLOCK_HEADER.size + 8 * cols * n:
+        raise TraceError(f"{path}: a block's size does not match its {cols} x {n} samples")
+    return np.frombuffer(payload, dtype="<f8", offset=_BLOCK_HEADER.size).reshape(cols, n)
+
+
+def write(path: str | os.PathLike, columns: Mapping[str, np.ndarray], sample_period: float,
+          meta: Mapping[str, Any] | None = None, model_xml: str | None = None, block: int = 4096) -> Path:
+    """Write whole columns (1-D arrays of one length, SI units) as a trace in one call."""
+    names = list(columns)
+    data = np.column_stack([np.asarray(columns[n], dtype=float) for n in names])
+    with TraceWriter(path, names, sample_period, meta or {}, model_xml) as writer:
+        for start in range(0, len(data), block):
+            writer.append(data[start:start + block])
+    return Path(path)
