@@ -1,4 +1,4 @@
-"""The ``pamarm`` command line: ``info`` and ``step`` (more subcommands come with their issues)."""
+"""The ``pamarm`` command line: ``info``, ``step``, ``simulate`` (more subcommands come with their issues)."""
 
 from __future__ import annotations
 
@@ -8,6 +8,7 @@ import sys
 from collections.abc import Sequence
 
 from pamarm.profiles import PROFILE_DOCS, PROFILES
+from pamarm.trace import PARTIAL_SUFFIX, TraceError
 
 
 def _info(args: argparse.Namespace) -> int:
@@ -62,6 +63,42 @@ def _step(args: argparse.Namespace) -> int:
     return 0
 
 
+def _simulate(args: argparse.Namespace) -> int:
+    from pamarm import randomisation
+    from pamarm.signals import PRESETS, default_spec
+    from pamarm.simulate import load_inputs, simulate_many
+
+    profile = args.profile or (PRESETS[args.preset].profile if args.preset else "festo")
+    params = _parse_overrides(args.param)
+    kwargs: dict[str, object] = {"profile": profile, "command": args.command, "overrides": _parse_overrides(args.set),
+                                 "foxglove": args.foxglove}
+    if args.input:
+        if args.preset or args.signal or params:
+            raise ValueError("--input replays a file: it takes no --preset, --signal or --param")
+        n_inputs = 2 if args.command == "joint" else 4
+        kwargs["inputs"] = load_inputs(args.input, n_inputs)
+    elif args.preset:
+        if args.signal or params:
+            raise ValueError("--preset fixes the signal: it takes no --signal or --param")
+        kwargs["signal"] = args.preset
+    else:
+        n_inputs = 2 if args.command == "joint" else 4
+        kind = args.signal or ("aprbs" if profile == "festo" else "prbs")
+        kwargs["signal"] = default_spec(profile, kind, n_inputs=n_inputs, seed=args.seed, **params)
+    if args.input is None:
+        kwargs["samples"] = args.samples
+        kwargs["duration"] = args.duration
+    if args.randomise_range:
+        kwargs["randomise"] = dict(randomisation.parse_range(r) for r in args.randomise_range)
+    elif args.randomise:
+        kwargs["randomise"] = True
+    paths = simulate_many(args.output, args.episodes, args.workers, seed=args.seed, quiet=args.quiet, **kwargs)
+    if not args.quiet:
+        for path in paths:
+            print(path)
+    return 0
+
+
 def _positive_int(text: str) -> int:
     value = int(text)
     if value < 1:
@@ -72,7 +109,7 @@ def _positive_int(text: str) -> int:
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the ``pamarm`` command."""
     parser = argparse.ArgumentParser(prog="pamarm", description="A MuJoCo testbed for PAM-driven robot arms.")
-    sub = parser.add_subparsers(dest="command", required=True)
+    sub = parser.add_subparsers(dest="subcommand", required=True)
     info = sub.add_parser("info", help="the profiles and their parameters with units and sources")
     info.add_argument("--profile", choices=list(PROFILES), help="show only this profile")
     info.set_defaults(run=_info)
@@ -86,7 +123,35 @@ def build_parser() -> argparse.ArgumentParser:
     step.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
                       help="override a profile parameter (repeatable), e.g. --set hysteresis=false")
     step.set_defaults(run=_step)
+
+    sim = sub.add_parser("simulate", help="generate a trace (MCAP) from a signal, a preset or logged voltages")
+    sim.add_argument("-o", "--output", required=True, help="trace file to write (.mcap)")
+    sim.add_argument("--profile", choices=list(PROFILES), help="arm profile (default: the preset's, else festo)")
+    sim.add_argument("--command", choices=("joint", "muscle"), default="joint", help="one voltage per joint or per muscle")
+    sim.add_argument("--preset", choices=sorted(_preset_names()), help="one of the seeds' experiments")
+    sim.add_argument("--signal", choices=("prbs", "aprbs", "trapezoid", "multisine", "chirp", "steps"),
+                     help="signal kind, with the profile's defaults (festo: aprbs, anh: prbs)")
+    sim.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
+                     help="signal parameter, e.g. --param low=-6 --param max_hold=2 (repeatable)")
+    sim.add_argument("--samples", type=_positive_int, help="number of samples")
+    sim.add_argument("--duration", type=float, help="length [s] instead of --samples")
+    sim.add_argument("--seed", type=int, default=0, help="seeds the signal and randomisation (default 0)")
+    sim.add_argument("--input", help="replay voltages from a CSV (optional header) or .npy file")
+    sim.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", help="override an arm parameter")
+    sim.add_argument("--randomise", action="store_true", help="draw the arm's parameters from the default ranges")
+    sim.add_argument("--randomise-range", action="append", default=[], metavar="NAME=LOW:HIGH",
+                     help="draw this parameter in [LOW, HIGH] (repeatable; replaces the default ranges)")
+    sim.add_argument("--episodes", type=_positive_int, default=1, help="number of traces (OUT-000.mcap, ...)")
+    sim.add_argument("--workers", type=_positive_int, default=1, help="parallel processes for --episodes")
+    sim.add_argument("--foxglove", action="store_true", help="add a per-sample protobuf channel (Foxglove, Rerun)")
+    sim.add_argument("-q", "--quiet", action="store_true", help="no progress lines")
+    sim.set_defaults(run=_simulate)
     return parser
+
+
+def _preset_names() -> list[str]:
+    from pamarm.signals import PRESETS
+    return list(PRESETS)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -95,6 +160,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         return args.run(args)
-    except ValueError as error:
-        print(f"pamarm {args.command}: error: {error}", file=sys.stderr)
+    except (ValueError, TraceError) as error:
+        print(f"pamarm {args.subcommand}: error: {error}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print(f"pamarm {args.subcommand}: interrupted; an unfinished trace stays as <name>{PARTIAL_SUFFIX} "
+              "(pamarm.trace.read(path, recover=True) keeps its complete blocks)", file=sys.stderr)
+        return 130

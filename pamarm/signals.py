@@ -9,6 +9,7 @@ argument). :class:`SignalSpec` is the JSON-serialisable description a trace reco
 from __future__ import annotations
 
 import dataclasses
+import inspect
 import math
 from collections.abc import Callable, Mapping
 from typing import Any
@@ -197,13 +198,19 @@ class SignalSpec:
         """The signal: shape (n, number of inputs) [V]."""
         if self.kind not in GENERATORS:
             raise ValueError(f"unknown signal {self.kind!r}; choose one of {', '.join(GENERATORS)}")
+        allowed = [p for p in inspect.signature(GENERATORS[self.kind]).parameters if p not in ("n", "period", "seed")]
         streams = np.random.SeedSequence(self.seed).spawn(len(self.channels))
         columns = []
         for k, (params, stream) in enumerate(zip(self.channels, streams, strict=True)):
-            try:
-                columns.append(GENERATORS[self.kind](n, period, seed=stream, **params))
-            except TypeError as error:
-                raise ValueError(f"signal {self.kind!r}, input {k + 1}: {error}") from None
+            unknown = sorted(set(params) - set(allowed))
+            missing = [p for p in allowed if p not in params
+                       and inspect.signature(GENERATORS[self.kind]).parameters[p].default is inspect.Parameter.empty]
+            if unknown or missing:
+                raise ValueError(f"signal {self.kind!r}, input {k + 1}: "
+                                 + (f"unknown parameter(s) {', '.join(unknown)}; " if unknown else "")
+                                 + (f"missing {', '.join(missing)}; " if missing else "")
+                                 + f"parameters: {', '.join(allowed)}")
+            columns.append(GENERATORS[self.kind](n, period, seed=stream, **params))
         return np.column_stack(columns)
 
     def to_json(self) -> dict[str, Any]:

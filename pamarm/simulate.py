@@ -9,6 +9,7 @@ Sample k holds the state at t = k * sample_period and the voltage applied from t
 from __future__ import annotations
 
 import concurrent.futures
+import dataclasses
 import multiprocessing
 import os
 import sys
@@ -105,7 +106,8 @@ def simulate(output: str | os.PathLike, profile: str = "festo", signal: SignalSp
         signal: a :class:`SignalSpec`, a signal kind (the profile's defaults), or a preset
             name; ignored when ``inputs`` is given. Default: the profile's first preset signal.
         samples: number of samples; or ``duration`` [s]; a preset gives its own.
-        seed: seeds the signal and the randomisation: same arguments, same trace, bit for bit.
+        seed: seeds the signal (replacing a given spec's seed) and the randomisation: same
+            arguments, same trace, bit for bit.
         command: "joint" or "muscle" command mode.
         overrides: parameter overrides, as for :func:`pamarm.load_model`.
         inputs: voltages (n, nu) to replay instead of a signal, e.g. a real experiment's.
@@ -140,7 +142,7 @@ def simulate(output: str | os.PathLike, profile: str = "festo", signal: SignalSp
         if preset is not None:
             spec_signal = preset.spec(seed)
         elif isinstance(signal, SignalSpec):
-            spec_signal = signal
+            spec_signal = dataclasses.replace(signal, seed=seed)
         else:
             spec_signal = default_spec(profile, signal or "aprbs" if profile == "festo" else signal or "prbs",
                                        n_inputs=model.nu, seed=seed)
