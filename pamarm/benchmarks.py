@@ -93,3 +93,52 @@ def machine() -> str:
     """A one-line description of the machine and versions a benchmark ran on."""
     return (f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}, "
             f"MuJoCo {mujoco.__version__}, pamarm {pamarm.__version__}")
+
+
+def simulate_benchmark(samples: int = 280_000, episodes: int = 8, episode_samples: int = 140_000,
+                       repeats: int = 3, workdir: str | None = None, read_samples: int = 1_000_000) -> dict:
+    """Real-time factors of trace generation and the speed of reading traces back.
+
+    Returns ``in_process_rtf`` (simulated s per wall s, best of ``repeats``),
+    ``end_to_end_rtf`` (a ``python -m pamarm simulate`` process, start included),
+    ``workers_1_s``/``workers_2_s`` and their ``workers_speedup`` on ``episodes`` episodes,
+    and ``read_1m_s`` (reading a ``read_samples``-sample trace to numpy, scaled to 1,000,000).
+    """
+    import subprocess
+    import sys
+    import tempfile
+    from pathlib import Path
+
+    from pamarm import trace
+    from pamarm.simulate import simulate, simulate_many
+
+    period = pamarm.profiles.PROFILES["festo"]["sample_period"].value
+    with tempfile.TemporaryDirectory(dir=workdir) as tmp:
+        folder = Path(tmp)
+        best = float("inf")
+        for _ in range(repeats):
+            start = time.perf_counter()
+            simulate(folder / "in.mcap", "festo", "aprbs", samples=samples, seed=1)
+            best = min(best, time.perf_counter() - start)
+        in_process = samples * period / best
+        start = time.perf_counter()
+        subprocess.run([sys.executable, "-m", "pamarm", "simulate", "--samples", str(samples), "--seed", "1",
+                        "-q", "-o", str(folder / "e2e.mcap")], check=True)
+        end_to_end = samples * period / (time.perf_counter() - start)
+        times = {}
+        for workers in (1, 2):
+            (folder / f"w{workers}").mkdir()
+            start = time.perf_counter()
+            simulate_many(folder / f"w{workers}" / "ep.mcap", episodes, workers, seed=2, signal="aprbs",
+                          samples=episode_samples)
+            times[workers] = time.perf_counter() - start
+        simulate(folder / "big.mcap", "festo", "aprbs", samples=read_samples, seed=3)
+        read_best = float("inf")
+        for _ in range(repeats):
+            start = time.perf_counter()
+            got = trace.read(folder / "big.mcap")
+            _ = got["q1"]
+            read_best = min(read_best, time.perf_counter() - start)
+    return {"samples": samples, "in_process_rtf": in_process, "end_to_end_rtf": end_to_end,
+            "episodes": episodes, "episode_samples": episode_samples, "workers_1_s": times[1], "workers_2_s": times[2],
+            "workers_speedup": times[1] / times[2], "read_1m_s": read_best * 1_000_000 / read_samples}

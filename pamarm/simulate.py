@@ -224,7 +224,9 @@ def simulate_many(output: str | os.PathLike, episodes: int, workers: int = 1, se
     if workers == 1:
         return [Path(_episode(job)) for job in jobs]
     done: list[Path] = []
-    context = multiprocessing.get_context("spawn")
+    # fork starts a worker with pamarm already imported and compiled (no thread runs at this
+    # point); elsewhere spawn re-imports it.
+    context = multiprocessing.get_context("fork" if sys.platform.startswith("linux") else "spawn")
     with concurrent.futures.ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
         futures = {pool.submit(_episode, job): job[0] for job in jobs}
         try:

@@ -23,3 +23,12 @@ def test_bench_script_prints_a_table():
     out = subprocess.run([sys.executable, str(script), "--steps", "1600", "--repeats", "1"],
                          capture_output=True, text=True, check=True).stdout
     assert "| runner |" in out and "mujoco.rollout, 2 threads" in out
+
+
+def test_simulate_benchmark_measures_every_figure(tmp_path):
+    from pamarm.benchmarks import simulate_benchmark
+
+    result = simulate_benchmark(samples=3000, episodes=2, episode_samples=1000, repeats=1, workdir=str(tmp_path),
+                                read_samples=5000)
+    for key in ("in_process_rtf", "end_to_end_rtf", "workers_speedup", "read_1m_s"):
+        assert result[key] > 0
