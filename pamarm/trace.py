@@ -79,6 +79,7 @@ class TraceWriter:
             raise ValueError(f"columns must be distinct names, got {list(columns)!r}")
         self.path = Path(path)
         self.partial = partial_path(self.path)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
         self.columns = tuple(columns)
         self.sample_period = float(sample_period)
         self.samples = 0
