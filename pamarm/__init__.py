@@ -1,6 +1,7 @@
 """pamarm: a simulated testbed for robot arms driven by pneumatic artificial muscles.
 
-``import pamarm`` installs the PAM actuator callbacks into MuJoCo (once, process-wide).
+``import pamarm`` installs the PAM actuator callbacks into MuJoCo (once, process-wide) and
+registers the gymnasium environment ``pamarm/PamArm-v0``.
 """
 
 from pamarm import callbacks as _callbacks
@@ -11,3 +12,7 @@ __version__ = "0.1.0"
 __all__ = ["PROFILES", "__version__", "load_model", "model_params", "read_state", "reset_data"]
 
 _callbacks.install()
+
+from pamarm import envs as _envs  # noqa: E402  (needs the callbacks)
+
+_envs.register()

@@ -13,30 +13,20 @@ from typing import Any
 
 import numpy as np
 
+# The slot layout lives in the muscle module, which compiles it in: numba's cache follows
+# that file, so the layout and the compiled physics can never disagree.
+from pamarm.muscle import MAX_MUSCLES, MUSCLE0, MUSCLE_SLOT, MUSCLE_STRIDE, NUSER, P_ATM, SLOT
+
+__all__ = ["MAGIC", "MAX_MUSCLES", "MUSCLE0", "MUSCLE_SLOT", "MUSCLE_STRIDE", "NUSER", "P_ATM", "RHO0",
+           "R_AIR", "SLOT", "STATES_PER_MUSCLE", "braid", "pack"]
+
 #: Marks an actuator as a pamarm muscle actuator; the callbacks ignore all others.
 MAGIC = 7261.0
-#: Atmospheric pressure [Pa]; muscle pressures are gauge pressures.
-P_ATM = 101325.0
 #: Specific gas constant of air [J/(kg K)].
 R_AIR = 287.05
 #: Air density at the ISO 6358 reference conditions [kg/m^3].
 RHO0 = 1.185
 
-_SHARED = (
-    "magic", "n_muscles", "valve_flow", "u_neutral",
-    "r", "L0", "eps0", "A0", "a", "b", "k", "eps_max",
-    "hyst", "hyst_strain", "p_max", "tau",
-    "c0", "c1", "w0",
-    "p_supply", "c_rho", "b_crit", "u_span", "u_dead", "n_poly", "RT", "V_dead", "Vc", "cos2",
-)
-_PER_MUSCLE = ("s", "c", "p_bias", "p_gain", "u_center")
-MAX_MUSCLES = 2
-
-SLOT: dict[str, int] = {name: i for i, name in enumerate(_SHARED)}
-MUSCLE0 = len(_SHARED)
-MUSCLE_STRIDE = len(_PER_MUSCLE)
-MUSCLE_SLOT: dict[str, int] = {name: i for i, name in enumerate(_PER_MUSCLE)}
-NUSER = MUSCLE0 + MAX_MUSCLES * MUSCLE_STRIDE
 #: act states per muscle: gauge pressure [Pa], Bouc-Wen state z [-1, 1].
 STATES_PER_MUSCLE = 2
 

@@ -12,9 +12,11 @@ from __future__ import annotations
 
 import json
 import math
+import weakref
 from typing import Any
 
 import mujoco
+import numba
 import numpy as np
 
 from pamarm import callbacks, muscle
@@ -220,6 +222,35 @@ def _muscle_index(model: mujoco.MjModel) -> list[tuple[str, int, int, int]]:
     return rows
 
 
+class _StateIndex:
+    """Where ``read_state`` finds each quantity in one model; built once per model."""
+
+    def __init__(self, model: mujoco.MjModel):
+        joints = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, j) for j in JOINTS]
+        self.qpos = np.array([model.jnt_qposadr[j] for j in joints])
+        self.qvel = np.array([model.jnt_dofadr[j] for j in joints])
+        rows = _muscle_index(model)
+        self.rows = np.array([model.actuator_user[act] for _, act, _, _ in rows])
+        self.muscle = np.array([j for _, _, j, _ in rows], dtype=np.int64)
+        self.joint = np.array([int(name[0]) - 1 for name, *_ in rows], dtype=np.int64)
+        self.act = np.array([adr for *_, adr in rows])
+        self.inputs = ("u1", "u2") if model.nu == 2 else tuple(f"u{m}" for m in MUSCLES)
+
+
+_STATE_INDEX: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+@numba.njit(cache=True)
+def _muscle_readout(rows, muscle_index, q, p, z):
+    lengths = np.empty(rows.shape[0])
+    tensions = np.empty(rows.shape[0])
+    for k in range(rows.shape[0]):
+        eps = muscle.contraction(rows[k], muscle_index[k], q[k])
+        lengths[k] = muscle.length(rows[k], eps)
+        tensions[k] = muscle.tension(rows[k], p[k], z[k], eps)
+    return lengths, tensions
+
+
 def read_state(model: mujoco.MjModel, data: mujoco.MjData) -> dict[str, float]:
     """The arm's state under the trace column names, SI units.
 
@@ -228,26 +259,22 @@ def read_state(model: mujoco.MjModel, data: mujoco.MjData) -> dict[str, float]:
     the per-joint command mode, ``u1a u1b u2a u2b`` per muscle) [V], and for each muscle its
     length ``L1a ...`` [m], tension ``F1a ...`` [N] and Bouc-Wen state ``z1a ...`` [-].
     """
-    state: dict[str, float] = {}
-    for k, joint in enumerate(JOINTS, start=1):
-        jid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, joint)
-        state[f"q{k}"] = float(data.qpos[model.jnt_qposadr[jid]])
-        state[f"qd{k}"] = float(data.qvel[model.jnt_dofadr[jid]])
-    for name, act, j, adr in _muscle_index(model):
-        prm = model.actuator_user[act]
-        q = state[f"q{name[0]}"]
-        eps = muscle.contraction(prm, j, q)
-        p, z = float(data.act[adr]), float(data.act[adr + 1])
-        state[f"p{name}"] = p
-        state[f"L{name}"] = float(muscle.length(prm, eps))
-        state[f"F{name}"] = float(muscle.tension(prm, p, z, eps))
-        state[f"z{name}"] = z
-    for k in (1, 2):
-        state[f"dp{k}"] = state[f"p{k}a"] - state[f"p{k}b"]
-    if model.nu == 2:
-        state["u1"], state["u2"] = (float(x) for x in data.ctrl)
-    else:
-        for i, name in enumerate(MUSCLES):
-            state[f"u{name}"] = float(data.ctrl[i])
+    index = _STATE_INDEX.get(model)
+    if index is None:
+        index = _STATE_INDEX[model] = _StateIndex(model)
+    q = data.qpos[index.qpos]
+    p = data.act[index.act]
+    z = data.act[index.act + 1]
+    lengths, tensions = _muscle_readout(index.rows, index.muscle, q[index.joint], p, z)
+    state = {"q1": float(q[0]), "q2": float(q[1]), "qd1": float(data.qvel[index.qvel[0]]),
+             "qd2": float(data.qvel[index.qvel[1]])}
+    for k, name in enumerate(MUSCLES):
+        state[f"p{name}"] = float(p[k])
+        state[f"L{name}"] = float(lengths[k])
+        state[f"F{name}"] = float(tensions[k])
+        state[f"z{name}"] = float(z[k])
+    state["dp1"] = state["p1a"] - state["p1b"]
+    state["dp2"] = state["p2a"] - state["p2b"]
+    for name, value in zip(index.inputs, data.ctrl.tolist(), strict=True):
+        state[name] = value
     return state
-

@@ -1,7 +1,7 @@
 """The physics of one pneumatic muscle, as numba functions shared by the callbacks and Python.
 
-Every function takes ``prm``, the actuator's parameter row (see
-:mod:`pamarm.actuator_params`), and ``j``, the muscle's index inside the actuator.
+Every function takes ``prm``, the actuator's parameter row (its layout is defined here,
+its values filled by :mod:`pamarm.actuator_params`), and ``j``, the muscle's index inside the actuator.
 Units: pressures in Pa (gauge), forces in N, lengths in m, contraction dimensionless,
 times in s, voltages in V.
 """
@@ -12,7 +12,26 @@ import math
 
 import numba
 
-from pamarm.actuator_params import MUSCLE0, MUSCLE_SLOT, MUSCLE_STRIDE, P_ATM, SLOT
+#: Atmospheric pressure [Pa]; muscle pressures are gauge pressures.
+P_ATM = 101325.0
+
+# The layout of an actuator's parameter row (``actuator_user``): shared slots, then
+# MUSCLE_STRIDE slots per muscle. Filled by pamarm.actuator_params.pack.
+_SHARED = (
+    "magic", "n_muscles", "valve_flow", "u_neutral",
+    "r", "L0", "eps0", "A0", "a", "b", "k", "eps_max",
+    "hyst", "hyst_strain", "p_max", "tau",
+    "c0", "c1", "w0",
+    "p_supply", "c_rho", "b_crit", "u_span", "u_dead", "n_poly", "RT", "V_dead", "Vc", "cos2",
+)
+_PER_MUSCLE = ("s", "c", "p_bias", "p_gain", "u_center")
+MAX_MUSCLES = 2
+
+SLOT: dict[str, int] = {name: i for i, name in enumerate(_SHARED)}
+MUSCLE0 = len(_SHARED)
+MUSCLE_STRIDE = len(_PER_MUSCLE)
+MUSCLE_SLOT: dict[str, int] = {name: i for i, name in enumerate(_PER_MUSCLE)}
+NUSER = MUSCLE0 + MAX_MUSCLES * MUSCLE_STRIDE
 
 # Slot indices as plain ints, which numba compiles in as constants.
 _A0 = SLOT["A0"]
@@ -48,27 +67,27 @@ _M_S = MUSCLE_SLOT["s"]
 _M_U_CENTER = MUSCLE_SLOT["u_center"]
 
 
-@numba.njit(error_model="numpy")
+@numba.njit(cache=True, error_model="numpy")
 def contraction(prm, j, q):
     """Contraction ratio eps = (L0 - L)/L0 of muscle ``j`` at joint angle ``q`` [rad]."""
     s = prm[MUSCLE0 + j * MUSCLE_STRIDE + _M_S]
     return prm[_EPS0] + s * prm[_R] * q / prm[_L0]
 
 
-@numba.njit(error_model="numpy")
+@numba.njit(cache=True, error_model="numpy")
 def length(prm, eps):
     """Muscle length [m] at contraction ``eps``."""
     return prm[_L0] * (1.0 - eps)
 
 
-@numba.njit(error_model="numpy")
+@numba.njit(cache=True, error_model="numpy")
 def contraction_rate(prm, j, qd):
     """d eps / dt [1/s] of muscle ``j`` at joint velocity ``qd`` [rad/s]."""
     s = prm[MUSCLE0 + j * MUSCLE_STRIDE + _M_S]
     return s * prm[_R] * qd / prm[_L0]
 
 
-@numba.njit(error_model="numpy")
+@numba.njit(cache=True, error_model="numpy")
 def static_force(prm, p, eps):
     """Tondu-Lopez force [N] at gauge pressure ``p`` [Pa] and contraction ``eps``; 0 when slack."""
     if eps >= prm[_EPS_MAX] or p <= 0.0:
@@ -77,7 +96,7 @@ def static_force(prm, p, eps):
     return prm[_A0] * p * (prm[_A] * g * g - prm[_B])
 
 
-@numba.njit(error_model="numpy")
+@numba.njit(cache=True, error_model="numpy")
 def tension(prm, p, z, eps):
     """Muscle tension [N]: static force less the Bouc-Wen braid friction, never pushing."""
     span = prm[_A0] * max(p, 0.0) * (prm[_A] - prm[_B])
@@ -85,7 +104,7 @@ def tension(prm, p, z, eps):
     return force if force > 0.0 else 0.0
 
 
-@numba.njit(error_model="numpy")
+@numba.njit(cache=True, error_model="numpy")
 def bouc_wen_rate(prm, z, eps_rate):
     """dz/dt of the Bouc-Wen state (n = 1, beta = gamma = 1/2, so |z| saturates at 1)."""
     x = eps_rate / prm[_HYST_STRAIN]
@@ -93,21 +112,21 @@ def bouc_wen_rate(prm, z, eps_rate):
     return x * (1.0 - abs(z) * (0.5 * sign + 0.5))
 
 
-@numba.njit(error_model="numpy")
+@numba.njit(cache=True, error_model="numpy")
 def volume(prm, eps):
     """Chamber volume [m^3] at contraction ``eps``, dead volume included."""
     e = 1.0 - eps
     return prm[_V_DEAD] + prm[_VC] * e * (1.0 - prm[_COS2] * e * e)
 
 
-@numba.njit(error_model="numpy")
+@numba.njit(cache=True, error_model="numpy")
 def volume_slope(prm, eps):
     """dV/d eps [m^3]."""
     e = 1.0 - eps
     return prm[_VC] * (3.0 * prm[_COS2] * e * e - 1.0)
 
 
-@numba.njit(error_model="numpy")
+@numba.njit(cache=True, error_model="numpy")
 def orifice_flow(prm, p_up, p_down):
     """Mass flow [kg/s] of a fully open valve from absolute ``p_up`` to ``p_down`` [Pa] (ISO 6358)."""
     if p_up <= p_down:
@@ -120,7 +139,7 @@ def orifice_flow(prm, p_up, p_down):
     return prm[_C_RHO] * p_up * math.sqrt(1.0 - x * x)
 
 
-@numba.njit(error_model="numpy")
+@numba.njit(cache=True, error_model="numpy")
 def spool(prm, j, u):
     """Signed opening [-1, 1] of muscle ``j``'s flow valve at voltage ``u``: + fills, - vents."""
     base = MUSCLE0 + j * MUSCLE_STRIDE
@@ -134,7 +153,7 @@ def spool(prm, j, u):
     return mag if x > 0.0 else -mag
 
 
-@numba.njit(error_model="numpy")
+@numba.njit(cache=True, error_model="numpy")
 def commanded_pressure(prm, j, u):
     """Pressure [Pa] a regulator is asked for at voltage ``u``, saturated to [0, p_max]."""
     base = MUSCLE0 + j * MUSCLE_STRIDE
@@ -142,7 +161,7 @@ def commanded_pressure(prm, j, u):
     return min(max(p, 0.0), prm[_P_MAX])
 
 
-@numba.njit(error_model="numpy")
+@numba.njit(cache=True, error_model="numpy")
 def pressure_rate(prm, j, u, p, eps, eps_rate):
     """dp/dt [Pa/s] of muscle ``j`` under (delayed) voltage ``u``."""
     if prm[_VALVE_FLOW] == 0.0:
@@ -160,7 +179,7 @@ def pressure_rate(prm, j, u, p, eps, eps_rate):
     return n * prm[_RT] * mdot / v - n * p_abs / v * volume_slope(prm, eps) * eps_rate
 
 
-@numba.njit(error_model="numpy")
+@numba.njit(cache=True, error_model="numpy")
 def bounded_rate(rate, x, low, high, dt):
     """``rate`` limited so that one explicit step of ``dt`` keeps ``x`` within [low, high]."""
     if x + dt * rate > high:
@@ -170,7 +189,7 @@ def bounded_rate(rate, x, low, high, dt):
     return rate
 
 
-@numba.njit(error_model="numpy")
+@numba.njit(cache=True, error_model="numpy")
 def joint_torque(prm, j, t, qd):
     """Torque [N m] muscle ``j`` with tension ``t`` [N] puts on its joint, friction share included."""
     s = prm[MUSCLE0 + j * MUSCLE_STRIDE + _M_S]
