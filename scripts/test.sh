@@ -1,9 +1,29 @@
 #!/usr/bin/env bash
 # The test command of README.md, and what .ci/run calls: on a fresh machine it sets up
-# everything the tests need (a virtual environment with pamarm and its test extras), then
-# runs ruff and the whole pytest suite. Extra arguments go to pytest.
+# everything the tests need, then runs ruff and the whole pytest suite.
+#  - Debian packages: Xvfb (a virtual display for the env's "human" render mode) and
+#    Mesa's OpenGL (software rendering for "rgb_array"), installed only when missing;
+#  - a virtual environment .venv with pamarm and its test extras.
+# The suite runs under Xvfb with MUJOCO_GL=glfw, so both render modes work without a GPU.
+# Extra arguments go to pytest.
 set -euo pipefail
 cd "$(dirname "$0")/.."
+
+debian_packages=(xvfb xauth libgl1-mesa-dri libglx-mesa0 libegl-mesa0)
+missing=()
+for package in "${debian_packages[@]}"; do
+  dpkg -s "$package" >/dev/null 2>&1 || missing+=("$package")
+done
+if [ ${#missing[@]} -gt 0 ]; then
+  if ! command -v apt-get >/dev/null 2>&1; then
+    echo "scripts/test.sh: missing ${missing[*]} and no apt-get to install them" >&2
+    exit 1
+  fi
+  sudo=""
+  [ "$(id -u)" -eq 0 ] || sudo="sudo"
+  $sudo apt-get update -qq
+  DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
+fi
 
 python=${PYTHON:-python3}
 if [ ! -x .venv/bin/python ]; then
@@ -12,4 +32,4 @@ fi
 .venv/bin/python -m pip install --quiet --disable-pip-version-check -e ".[test]"
 
 .venv/bin/ruff check .
-.venv/bin/python -m pytest "$@"
+MUJOCO_GL=glfw xvfb-run -a -s "-screen 0 1280x1024x24" .venv/bin/python -m pytest "$@"

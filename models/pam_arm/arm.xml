@@ -30,7 +30,7 @@
         <geom type="cylinder" size="0.025 0.012" zaxis="0 1 0" rgba="0.25 0.25 0.28 1"/>
       </default>
       <default class="muscle">
-        <geom type="capsule" size="0.012" rgba="0.85 0.55 0.15 1" group="3"/>
+        <geom type="capsule" size="0.012" rgba="0.85 0.55 0.15 1"/>
       </default>
     </default>
   </default>
