@@ -13,6 +13,7 @@ from gymnasium import spaces
 
 import pamarm
 from pamarm import randomisation
+from pamarm.envs import kernels
 from pamarm.model import model_params
 
 TASKS = ("track", "reach", "free")
@@ -108,6 +109,14 @@ class PamArmEnv(gym.Env):
     Drawn parameters are in ``info["randomised"]`` at reset, with the whole parameter set
     in ``info["params"]``.
 
+    ## Baseline
+
+    ``pamarm.baseline.PidController`` (PI with reference feedforward for festo, P for the
+    integrating anh arm; it sees only the observation) tracks the default ``track`` task
+    with an RMSE of 1.02 / 0.91 deg (festo, joint 1 / joint 2) and 1.54 / 1.44 deg (anh),
+    over 10 episodes of 60 s, seeds 0-9 (``python scripts/baseline_pid.py --episodes 10``).
+    A controller worth publishing should beat that.
+
     ## Version history
 
     - v0: first version.
@@ -151,6 +160,12 @@ class PamArmEnv(gym.Env):
         low, high = self.model.actuator_ctrlrange[:, 0], self.model.actuator_ctrlrange[:, 1]
         self.action_space = spaces.Box(low.astype(np.float32), high.astype(np.float32), dtype=np.float32)
         self._u_mid, self._u_half = (low + high) / 2, (high - low) / 2
+        self._low, self._high = low.astype(np.float64), high.astype(np.float64)
+        self._task_code = TASKS.index(task)
+        self._alpha = self.period / (self.velocity_filter + self.period)
+        self._amps = self._freqs = self._phases = np.zeros((2, self.reference_terms))
+        self._target = np.zeros(2)
+        kernels.warm_up()
         n_obs = 8 if task == "free" else 12
         self.observation_space = spaces.Box(-np.inf, np.inf, shape=(n_obs,), dtype=np.float64)
         self._drawn: dict[str, float] = {}
@@ -162,31 +177,34 @@ class PamArmEnv(gym.Env):
         self.params = model_params(self.model)["values"]
         self.period = self.params["sample_period"]
         self.substeps = round(self.period / self.model.opt.timestep)
-        self._pressure_adr = np.array([adr for *_, adr in pamarm.model._muscle_index(self.model)])
-        self._qpos_adr = np.array([self.model.jnt_qposadr[self.model.joint(j).id] for j in pamarm.model.JOINTS])
+        self._pressure_adr = np.array([adr for *_, adr in pamarm.model._muscle_index(self.model)], dtype=np.int64)
+        self._qpos_adr = np.array([self.model.jnt_qposadr[self.model.joint(j).id] for j in pamarm.model.JOINTS],
+                                  dtype=np.int64)
         if self._renderer is not None:  # the old renderer holds the old model
             self._renderer.close()
             self._renderer = None
 
     def _reference_at(self, step: int) -> np.ndarray:
-        if self.task == "reach":
-            return self._target
-        t = step * self.period
-        return np.sum(self._amps * (np.sin(2 * np.pi * self._freqs * t + self._phases) - np.sin(self._phases)), axis=1)
+        """The reference [rad] (``track``) or target (``reach``) at step ``step``."""
+        out = np.zeros(2)
+        kernels.reference(self._task_code, step * self.period, self._amps, self._freqs, self._phases,
+                          self._target, out)
+        return out
+
+    def _noise(self) -> np.ndarray:
+        """The next four pressure-sensor noise samples [Pa], drawn in blocks from ``np_random``."""
+        if self._noise_next >= len(self._noise_block):
+            self._noise_block = self.np_random.normal(0.0, self.pressure_noise, size=(4096, 4))
+            self._noise_next = 0
+        self._noise_next += 1
+        return self._noise_block[self._noise_next - 1]
 
     def _measure(self) -> np.ndarray:
-        q_true = self.data.qpos[self._qpos_adr]
-        q = np.round(q_true / self.encoder_resolution) * self.encoder_resolution
-        raw_velocity = (q - self._q_meas_prev) / self.period
-        alpha = self.period / (self.velocity_filter + self.period)
-        self._qd_est = self._qd_est + alpha * (raw_velocity - self._qd_est)
-        self._q_meas_prev = q
-        pressures = self.data.act[self._pressure_adr] + self.np_random.normal(0.0, self.pressure_noise, 4)
-        obs = [q, self._qd_est, pressures / 1e3]
-        if self.task != "free":
-            reference = self._reference_at(self._step)
-            obs += [reference, reference - q]
-        return np.concatenate(obs)
+        obs = np.empty(self.observation_space.shape[0])
+        kernels.sense(self.data.qpos, self.data.act, self._qpos_adr, self._pressure_adr, self.encoder_resolution,
+                      self._filter, self._alpha, self.period, self._noise(), self._task_code, self._step * self.period,
+                      self._amps, self._freqs, self._phases, self._target, obs)
+        return obs
 
     # --- gymnasium API -------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict | None = None):
@@ -203,8 +221,9 @@ class PamArmEnv(gym.Env):
         self._phases = self.np_random.uniform(0, 2 * np.pi, size=(2, self.reference_terms))
         weights = self.np_random.uniform(0.5, 1.0, size=(2, self.reference_terms))
         self._amps = 0.5 * amplitude * weights / weights.sum(axis=1, keepdims=True)  # |r| <= amplitude
-        self._q_meas_prev = np.round(self.data.qpos[self._qpos_adr] / self.encoder_resolution) * self.encoder_resolution
-        self._qd_est = np.zeros(2)
+        q0 = np.round(self.data.qpos[self._qpos_adr] / self.encoder_resolution) * self.encoder_resolution
+        self._filter = np.concatenate([q0, np.zeros(2)])  # last encoder angles, velocity estimate
+        self._noise_block, self._noise_next = np.empty((0, 4)), 0
         observation = self._measure()
         info = {"state": pamarm.read_state(self.model, self.data), "randomised": dict(self._drawn),
                 "params": dict(self.params)}
@@ -213,26 +232,23 @@ class PamArmEnv(gym.Env):
         return observation, info
 
     def step(self, action):
-        action = np.asarray(action, dtype=np.float64)
+        action = np.asarray(action, dtype=np.float64).reshape(-1)
         if action.shape != (self.model.nu,):
             raise ValueError(f"action must have shape ({self.model.nu},), got {action.shape}")
-        if not np.all(np.isfinite(action)):
+        applied = np.empty(self.model.nu)
+        clipped = kernels.advance(self.model._address, self.data._address, self.substeps, action, self._low,
+                                  self._high, self.data.ctrl, applied)
+        if clipped < 0:
             raise ValueError(f"action contains NaN or infinite voltages: {action.tolist()}")
-        applied = np.clip(action, self.action_space.low, self.action_space.high)
-        clipped = bool(np.any(applied != action))
-        self.data.ctrl[:] = applied
-        mujoco.mj_step(self.model, self.data, nstep=self.substeps)
         self._step += 1
         observation = self._measure()
-        state = pamarm.read_state(self.model, self.data)
-        if self.task == "free":
-            reward, error = 0.0, None
-        else:
-            error = self._reference_at(self._step) - np.array([state["q1"], state["q2"]])
-            effort = np.mean(((applied - self._u_mid) / self._u_half) ** 2)
-            reward = float(-(error @ error) - self.effort_weight * effort)
-        info = {"state": state, "action_clipped": clipped, "action_applied": applied}
-        if error is not None:
+        info = {"state": pamarm.read_state(self.model, self.data), "action_clipped": clipped > 0,
+                "action_applied": applied}
+        reward = 0.0
+        if self.task != "free":
+            error = np.zeros(2)
+            reward = float(kernels.reward(self._task_code, self.data.qpos, self._qpos_adr, observation, applied,
+                                          self._u_mid, self._u_half, self.effort_weight, error))
             info["tracking_error"] = error
         if self.render_mode == "human":
             self.render()

@@ -227,28 +227,43 @@ class _StateIndex:
 
     def __init__(self, model: mujoco.MjModel):
         joints = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, j) for j in JOINTS]
-        self.qpos = np.array([model.jnt_qposadr[j] for j in joints])
-        self.qvel = np.array([model.jnt_dofadr[j] for j in joints])
+        self.qpos = np.array([model.jnt_qposadr[j] for j in joints], dtype=np.int64)
+        self.qvel = np.array([model.jnt_dofadr[j] for j in joints], dtype=np.int64)
         rows = _muscle_index(model)
         self.rows = np.array([model.actuator_user[act] for _, act, _, _ in rows])
         self.muscle = np.array([j for _, _, j, _ in rows], dtype=np.int64)
         self.joint = np.array([int(name[0]) - 1 for name, *_ in rows], dtype=np.int64)
-        self.act = np.array([adr for *_, adr in rows])
+        self.act = np.array([adr for *_, adr in rows], dtype=np.int64)
         self.inputs = ("u1", "u2") if model.nu == 2 else tuple(f"u{m}" for m in MUSCLES)
+        self.names = (*_STATE_NAMES, *self.inputs)
 
 
 _STATE_INDEX: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
 @numba.njit(cache=True)
-def _muscle_readout(rows, muscle_index, q, p, z):
-    lengths = np.empty(rows.shape[0])
-    tensions = np.empty(rows.shape[0])
-    for k in range(rows.shape[0]):
-        eps = muscle.contraction(rows[k], muscle_index[k], q[k])
-        lengths[k] = muscle.length(rows[k], eps)
-        tensions[k] = muscle.tension(rows[k], p[k], z[k], eps)
-    return lengths, tensions
+def _state_vector(rows, muscle_index, joint, qpos_adr, qvel_adr, act_adr, qpos, qvel, act, ctrl, out):
+    """Fill ``out`` in ``_STATE_NAMES`` order, the voltages last."""
+    out[0] = qpos[qpos_adr[0]]
+    out[1] = qpos[qpos_adr[1]]
+    out[2] = qvel[qvel_adr[0]]
+    out[3] = qvel[qvel_adr[1]]
+    for k in range(4):
+        p = act[act_adr[k]]
+        z = act[act_adr[k] + 1]
+        eps = muscle.contraction(rows[k], muscle_index[k], out[joint[k]])
+        out[4 + 4 * k] = p
+        out[5 + 4 * k] = muscle.length(rows[k], eps)
+        out[6 + 4 * k] = muscle.tension(rows[k], p, z, eps)
+        out[7 + 4 * k] = z
+    out[20] = out[4] - out[8]
+    out[21] = out[12] - out[16]
+    for i in range(ctrl.size):
+        out[22 + i] = ctrl[i]
+
+
+_STATE_NAMES = ("q1", "q2", "qd1", "qd2",
+                *(f"{kind}{m}" for m in MUSCLES for kind in ("p", "L", "F", "z")), "dp1", "dp2")
 
 
 def read_state(model: mujoco.MjModel, data: mujoco.MjData) -> dict[str, float]:
@@ -262,19 +277,7 @@ def read_state(model: mujoco.MjModel, data: mujoco.MjData) -> dict[str, float]:
     index = _STATE_INDEX.get(model)
     if index is None:
         index = _STATE_INDEX[model] = _StateIndex(model)
-    q = data.qpos[index.qpos]
-    p = data.act[index.act]
-    z = data.act[index.act + 1]
-    lengths, tensions = _muscle_readout(index.rows, index.muscle, q[index.joint], p, z)
-    state = {"q1": float(q[0]), "q2": float(q[1]), "qd1": float(data.qvel[index.qvel[0]]),
-             "qd2": float(data.qvel[index.qvel[1]])}
-    for k, name in enumerate(MUSCLES):
-        state[f"p{name}"] = float(p[k])
-        state[f"L{name}"] = float(lengths[k])
-        state[f"F{name}"] = float(tensions[k])
-        state[f"z{name}"] = float(z[k])
-    state["dp1"] = state["p1a"] - state["p1b"]
-    state["dp2"] = state["p2a"] - state["p2b"]
-    for name, value in zip(index.inputs, data.ctrl.tolist(), strict=True):
-        state[name] = value
-    return state
+    out = np.empty(len(index.names))
+    _state_vector(index.rows, index.muscle, index.joint, index.qpos, index.qvel, index.act,
+                  data.qpos, data.qvel, data.act, data.ctrl, out)
+    return dict(zip(index.names, out.tolist(), strict=True))

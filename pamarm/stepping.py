@@ -70,3 +70,12 @@ def run_samples(model: mujoco.MjModel, data: mujoco.MjData, u: np.ndarray, subst
     _sample_loop(model._address, data._address, u, int(substeps), data.ctrl, data.qpos, data.qvel, data.act,
                  np.asarray(pressure_index, dtype=np.int64), out)
     return out
+
+
+@numba.njit(cache=True)
+def step_physics(m_addr, d_addr, substeps):
+    """``substeps`` calls of ``mj_step`` on the model and data at these addresses."""
+    m = _voidptr(m_addr)
+    d = _voidptr(d_addr)
+    for _ in range(substeps):
+        _mj_step(m, d)

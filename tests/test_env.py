@@ -167,3 +167,11 @@ def test_bad_arguments_are_named():
     with pytest.raises(ValueError, match="unknown parameter"):
         PamArmEnv(overrides={"gear": 2})
     assert pamarm.envs.ENV_ID in gym.registry
+
+
+@pytest.mark.parametrize("profile", ["festo", "anh"])
+def test_baseline_pid_tracks_the_reference(profile):
+    from pamarm.baseline import evaluate
+
+    result = evaluate(profile, range(1), episode_seconds=15.0)
+    assert result["joint1_deg"] < 3.0 and result["joint2_deg"] < 3.0
