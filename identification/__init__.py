@@ -1,1 +1,12 @@
-"""System identification of the PAM arm (``pamarm.identification``): NARX models, arrays in, models out."""
+"""System identification of the PAM arm (``pamarm.identification``): numpy arrays in, models out.
+
+Nothing here knows MuJoCo or MCAP; ``pamarm.trace`` is the adapter between traces and arrays.
+"""
+
+from pamarm.identification.metrics import error_band, fit_percent, fitness, rmse
+from pamarm.identification.mlp_narx import MlpNarx
+from pamarm.identification.model_file import ModelFileError, load_model_file
+from pamarm.identification.narx import Normaliser, Orders
+
+__all__ = ["MlpNarx", "ModelFileError", "Normaliser", "Orders", "error_band", "fit_percent", "fitness",
+           "load_model_file", "rmse"]

@@ -1,0 +1,231 @@
+"""MLP-NARX: a linear part plus sigmoid or wavelet units, trained by Levenberg-Marquardt.
+
+The counterpart of MATLAB's ``nlarx`` with ``sigmoidnet`` / ``wavenet`` that seed 001 used,
+with an analytic Jacobian, and a ``focus="simulation"`` that minimises the free-run error
+(the model's own outputs fed back), which hysteretic systems need.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from collections.abc import Sequence
+
+import numpy as np
+
+from pamarm.identification import networks
+from pamarm.identification.metrics import fit_percent
+from pamarm.identification.narx import Normaliser, Orders, as_inputs, as_output
+
+NONLINEARITIES = {"sigmoid": networks.SIGMOID, "wavelet": networks.WAVELET}
+FOCUSES = ("prediction", "simulation")
+#: A free run whose normalised output leaves [-LIMIT, LIMIT] is declared diverged.
+LIMIT = 1e3
+
+
+class MlpNarx:
+    """NARX model y(t) = f(y(t-1..t-na), u_i(t-nk_i .. t-nk_i-nb_i+1)) with an MLP-like f.
+
+    Args:
+        na: number of past outputs.
+        nb: number of past values per input (an int for all inputs, or one per input).
+        nk: input delay in samples (int or one per input).
+        neurons: number of sigmoid or wavelet units (0: a linear ARX model).
+        nonlinearity: "sigmoid" (MATLAB sigmoidnet) or "wavelet" (wavenet's wavelet units).
+        focus: "prediction" minimises the one-step error; "simulation" then refines the
+            free-run error from that start.
+        max_iter: Levenberg-Marquardt iterations per stage (20 in the seed).
+        seed: seeds the initial unit weights.
+
+    Fitted attributes: ``theta_`` (parameters), ``orders_``, ``max_lag_``,
+    ``input_scaler_`` and ``output_scaler_`` (the [-1, 1] normalisation), ``history_``
+    (cost after each accepted iteration), ``n_inputs_``.
+    """
+
+    def __init__(self, na: int = 2, nb: int | Sequence[int] = 2, nk: int | Sequence[int] = 1, neurons: int = 10,
+                 nonlinearity: str = "sigmoid", focus: str = "prediction", max_iter: int = 20, seed: int = 0):
+        self.na, self.nb, self.nk = na, nb, nk
+        self.neurons, self.nonlinearity, self.focus = neurons, nonlinearity, focus
+        self.max_iter, self.seed = max_iter, seed
+
+    # --- fitting ------------------------------------------------------------------------------
+    def _check_settings(self) -> None:
+        if self.nonlinearity not in NONLINEARITIES:
+            raise ValueError(f"nonlinearity must be one of {', '.join(NONLINEARITIES)}, got {self.nonlinearity!r}")
+        if self.focus not in FOCUSES:
+            raise ValueError(f"focus must be one of {', '.join(FOCUSES)}, got {self.focus!r}")
+        for name in ("neurons", "max_iter"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or int(value) != value or value < 0:
+                raise ValueError(f"{name} must be a whole number >= 0, got {value!r}")
+
+    def fit(self, u, y) -> MlpNarx:
+        """Fit to inputs ``u`` (N,) or (N, n_inputs) and output ``y`` (N,); returns self."""
+        self._check_settings()
+        u, y = as_inputs(u), as_output(y)
+        if len(u) != len(y):
+            raise ValueError(f"u and y must have the same length, got {len(u)} and {len(y)}")
+        orders = Orders.make(self.na, self.nb, self.nk, u.shape[1])
+        p = orders.n_regressors
+        n_theta = networks.n_params(NONLINEARITIES[self.nonlinearity], p, int(self.neurons))
+        if len(y) - orders.max_lag < max(2 * n_theta, 10):
+            raise ValueError(f"{len(y)} samples are too few for orders na={self.na}, nb={self.nb}, nk={self.nk} "
+                             f"and {n_theta} parameters (need at least {orders.max_lag + max(2 * n_theta, 10)})")
+        self.orders_, self.max_lag_, self.n_inputs_ = orders, orders.max_lag, u.shape[1]
+        self.input_scaler_, self.output_scaler_ = Normaliser.fit(u), Normaliser.fit(y)
+        self._kind, self._n = NONLINEARITIES[self.nonlinearity], int(self.neurons)
+        un, yn = self.input_scaler_.forward(u), self.output_scaler_.forward(y)
+        X, target = orders.regressors(un, yn), yn[orders.max_lag:]
+        theta = self._initial(X, target)
+        self.history_: list[float] = []
+        theta = self._levenberg_marquardt(theta, lambda th, jac: self._one_step_residual(th, X, target, jac))
+        if self.focus == "simulation":
+            theta = self._levenberg_marquardt(theta, lambda th, jac: self._free_run_residual(th, un, yn, jac))
+        self.theta_ = theta
+        return self
+
+    def _initial(self, X: np.ndarray, target: np.ndarray) -> np.ndarray:
+        p, n = X.shape[1], self._n
+        rng = np.random.default_rng(self.seed)
+        design = np.column_stack([X, np.ones(len(X))])
+        linear, *_ = np.linalg.lstsq(design, target, rcond=None)
+        theta = np.zeros(networks.n_params(self._kind, p, n))
+        theta[:p + 1] = linear
+        a0 = p + 1
+        if self._kind == networks.SIGMOID:
+            theta[a0:a0 + n] = rng.normal(0.0, 0.1, n)
+            theta[a0 + n:a0 + n + n * p] = rng.normal(0.0, 1.0 / math.sqrt(p), n * p)
+            theta[a0 + n + n * p:] = rng.normal(0.0, 0.5, n)
+        else:
+            theta[a0:a0 + n] = rng.normal(0.0, 0.05, n)
+            theta[a0 + n:a0 + 2 * n] = 1.0
+            rows = rng.integers(0, len(X), n)
+            theta[a0 + 2 * n:] = X[rows].reshape(-1)  # centres on data points
+        return theta
+
+    def _one_step_residual(self, theta, X, target, want_jacobian):
+        out = np.empty(len(X))
+        jacobian = np.empty((len(X), theta.size)) if want_jacobian else np.empty((1, theta.size))
+        networks.one_step(self._kind, theta, X, X.shape[1], self._n, want_jacobian, out, jacobian)
+        return target - out, jacobian
+
+    def _free_run_residual(self, theta, un, yn, want_jacobian):
+        o = self.orders_
+        out = np.empty(len(yn))
+        rows = len(yn) - o.max_lag
+        jacobian = np.empty((rows, theta.size)) if want_jacobian else np.empty((1, theta.size))
+        diverged = networks.free_run(self._kind, theta, un, yn[:o.max_lag], o.na, np.array(o.nb), np.array(o.nk),
+                                     o.max_lag, self._n, want_jacobian, LIMIT, out, jacobian)
+        residual = yn[o.max_lag:] - out[o.max_lag:]
+        if diverged >= 0:
+            residual = np.full(rows, np.inf)
+        return residual, jacobian
+
+    def _levenberg_marquardt(self, theta, residual_fn):
+        residual, jacobian = residual_fn(theta, True)
+        cost = float(residual @ residual)
+        damping = 1e-3
+        for _ in range(int(self.max_iter)):
+            if not np.isfinite(cost):
+                break
+            jtj = jacobian.T @ jacobian
+            gradient = jacobian.T @ residual
+            diagonal = np.diag(jtj).copy()
+            diagonal[diagonal <= 0] = 1.0
+            improved = False
+            for _attempt in range(12):
+                try:
+                    step = np.linalg.solve(jtj + damping * np.diag(diagonal), gradient)
+                except np.linalg.LinAlgError:
+                    damping *= 10.0
+                    continue
+                candidate = theta + step
+                new_residual, _ = residual_fn(candidate, False)
+                new_cost = float(new_residual @ new_residual)
+                if np.isfinite(new_cost) and new_cost < cost:
+                    theta, cost = candidate, new_cost
+                    damping = max(damping / 10.0, 1e-12)
+                    improved = True
+                    break
+                damping *= 10.0
+            if not improved:
+                break
+            self.history_.append(cost / len(residual))
+            residual, jacobian = residual_fn(theta, True)
+        return theta
+
+    # --- using the model ----------------------------------------------------------------------
+    def _check_fitted(self, u) -> np.ndarray:
+        if not hasattr(self, "theta_"):
+            raise RuntimeError("this MlpNarx is not fitted yet: call fit(u, y) first")
+        u = as_inputs(u)
+        if u.shape[1] != self.n_inputs_:
+            raise ValueError(f"u has {u.shape[1]} input(s); the model was fitted with {self.n_inputs_}")
+        return u
+
+    def simulate(self, u, y_init) -> np.ndarray:
+        """Free-run output for inputs ``u``: ``len(u)`` samples, the first ``max_lag_`` equal to ``y_init``.
+
+        A run that diverges is reported with a ``RuntimeWarning`` and NaN from the
+        divergence on (its fit is -inf); it does not raise.
+        """
+        u = self._check_fitted(u)
+        y_init = np.asarray(y_init, dtype=float).reshape(-1)
+        if y_init.size < self.max_lag_:
+            raise ValueError(f"y_init needs at least max_lag_ = {self.max_lag_} samples, got {y_init.size}")
+        if len(u) < self.max_lag_:
+            raise ValueError(f"u needs at least max_lag_ = {self.max_lag_} samples, got {len(u)}")
+        o = self.orders_
+        out = np.empty(len(u))
+        diverged = networks.free_run(self._kind, self.theta_, self.input_scaler_.forward(u),
+                                     self.output_scaler_.forward(y_init[:o.max_lag]), o.na, np.array(o.nb),
+                                     np.array(o.nk), o.max_lag, self._n, False, LIMIT, out, np.empty((1, 1)))
+        if diverged >= 0:
+            warnings.warn(f"the free run diverged at sample {diverged}; outputs from there on are NaN",
+                          RuntimeWarning, stacklevel=2)
+        result = self.output_scaler_.inverse(out)
+        result[:o.max_lag] = y_init[:o.max_lag]
+        return result
+
+    def predict(self, u, y, horizon: int = 1) -> np.ndarray:
+        """``horizon``-step-ahead prediction from measured ``y``: sample t uses y up to t - horizon.
+
+        The first ``max_lag_ + horizon - 1`` samples are the measured ones.
+        """
+        u = self._check_fitted(u)
+        y = as_output(y)
+        if len(y) != len(u):
+            raise ValueError(f"u and y must have the same length, got {len(u)} and {len(y)}")
+        if isinstance(horizon, bool) or int(horizon) != horizon or horizon < 1:
+            raise ValueError(f"horizon must be a whole number >= 1, got {horizon!r}")
+        o = self.orders_
+        un, yn = self.input_scaler_.forward(u), self.output_scaler_.forward(y)
+        if horizon == 1:
+            X = o.regressors(un, yn)
+            out = np.empty(len(X))
+            networks.one_step(self._kind, self.theta_, X, X.shape[1], self._n, False, out, np.empty((1, 1)))
+            result = np.concatenate([y[:o.max_lag], self.output_scaler_.inverse(out)])
+            return result
+        result = y.copy()
+        for t in range(o.max_lag + horizon - 1, len(y)):
+            start = t - horizon + 1 - o.max_lag
+            window = np.empty(o.max_lag + horizon)
+            networks.free_run(self._kind, self.theta_, un[start:t + 1], yn[start:start + o.max_lag], o.na,
+                              np.array(o.nb), np.array(o.nk), o.max_lag, self._n, False, LIMIT, window,
+                              np.empty((1, 1)))
+            result[t] = self.output_scaler_.inverse(window[-1:])[0]
+        return result
+
+    def score(self, u, y) -> float:
+        """Free-run fit [%] on (u, y), started from y's first ``max_lag_`` samples."""
+        y = as_output(y)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            return fit_percent(y[self.max_lag_:], self.simulate(u, y[:self.max_lag_])[self.max_lag_:])
+
+    # --- files -----------------------------------------------------------------------------
+    def save(self, path, metadata: dict | None = None) -> None:
+        """Write the model as JSON (settings, normalisation, parameters, metadata); never pickle."""
+        from pamarm.identification.model_file import save_model
+
+        save_model(self, path, metadata)

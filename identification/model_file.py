@@ -1,0 +1,80 @@
+"""Model files: JSON with a format version, settings, normalisation and parameters.
+
+Numbers are written with ``repr`` precision, so a loaded model gives bit-identical outputs.
+No pickle: a file from elsewhere can only ever become one of pamarm's model classes.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+FORMAT = "pamarm.model"
+VERSION = 1
+
+
+class ModelFileError(ValueError):
+    """A model file is damaged, foreign, or from an unknown format version."""
+
+
+def _settings(model) -> dict[str, Any]:
+    return {k: (list(v) if isinstance(v, tuple) else v) for k, v in vars(model).items()
+            if not k.endswith("_") and not k.startswith("_")}
+
+
+def save_model(model, path: str | os.PathLike, metadata: dict | None = None) -> None:
+    if not hasattr(model, "theta_"):
+        raise RuntimeError("cannot save an unfitted model")
+    document = {
+        "format": FORMAT, "version": VERSION, "class": type(model).__name__,
+        "settings": _settings(model),
+        "fitted": {
+            "theta": model.theta_.tolist(),
+            "input_low": model.input_scaler_.low.tolist(), "input_high": model.input_scaler_.high.tolist(),
+            "output_low": model.output_scaler_.low.tolist(), "output_high": model.output_scaler_.high.tolist(),
+            "n_inputs": model.n_inputs_, "history": list(getattr(model, "history_", [])),
+        },
+        "metadata": metadata or {},
+    }
+    Path(path).write_text(json.dumps(document, indent=1))
+
+
+def load_model_file(path: str | os.PathLike):
+    """Load a model saved by ``model.save``; raises :class:`ModelFileError` for anything else."""
+    from pamarm.identification.mlp_narx import NONLINEARITIES, MlpNarx
+    from pamarm.identification.narx import Normaliser, Orders
+
+    path = Path(path)
+    try:
+        document = json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as error:
+        raise ModelFileError(f"{path}: not a readable JSON model file ({error})") from None
+    if not isinstance(document, dict) or document.get("format") != FORMAT:
+        raise ModelFileError(f"{path}: not a pamarm model file (no format {FORMAT!r})")
+    if document.get("version") != VERSION:
+        raise ModelFileError(f"{path}: model format version {document.get('version')!r}; this pamarm reads {VERSION}")
+    classes = {"MlpNarx": MlpNarx}
+    try:
+        cls = classes[document["class"]]
+        model = cls(**document["settings"])
+        fitted = document["fitted"]
+        model.theta_ = np.array(fitted["theta"], dtype=float)
+        model.input_scaler_ = Normaliser(np.array(fitted["input_low"]), np.array(fitted["input_high"]))
+        model.output_scaler_ = Normaliser(np.array(fitted["output_low"]), np.array(fitted["output_high"]))
+        model.n_inputs_ = int(fitted["n_inputs"])
+        model.history_ = [float(x) for x in fitted["history"]]
+        model.orders_ = Orders.make(model.na, model.nb, model.nk, model.n_inputs_)
+        model.max_lag_ = model.orders_.max_lag
+        model._kind, model._n = NONLINEARITIES[model.nonlinearity], int(model.neurons)
+        from pamarm.identification import networks
+        expected = networks.n_params(model._kind, model.orders_.n_regressors, model._n)
+    except (KeyError, TypeError, ValueError) as error:
+        raise ModelFileError(f"{path}: damaged model file ({type(error).__name__}: {error})") from None
+    if model.theta_.shape != (expected,) or not np.all(np.isfinite(model.theta_)):
+        raise ModelFileError(f"{path}: damaged model file (parameters do not fit the settings)")
+    model.metadata = document.get("metadata", {})
+    return model

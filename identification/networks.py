@@ -1,0 +1,133 @@
+"""The nonlinearities of MLP-NARX, compiled: value, gradient in the parameters and in the regressors.
+
+Both are a linear part plus ``n`` units on the regressor vector x (length p):
+
+- sigmoid (MATLAB ``sigmoidnet``): f = d + w.x + sum_k a_k s(B_k.x + c_k), s(z) = 1 / (1 + e^-z);
+  theta = [w (p), d, a (n), B (n x p, row-major), c (n)].
+- wavelet (MATLAB ``wavenet``'s wavelet units): f = d + w.x + sum_k a_k g(|s_k (x - C_k)|^2),
+  g(r) = (p - r) e^(-r/2) (the "Mexican hat" in p dimensions); theta = [w (p), d, a (n), s (n), C (n x p)].
+
+The free-run kernel propagates the sensitivity of each simulated output to the parameters
+through the fed-back outputs (forward-mode differentiation of the recursion), which is
+what the simulation focus minimises with Levenberg-Marquardt.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+SIGMOID, WAVELET = 0, 1
+
+
+def n_params(kind: int, p: int, n: int) -> int:
+    """Number of parameters of a network with ``p`` regressors and ``n`` units."""
+    return p + 1 + n + n * p + n if kind == SIGMOID else p + 1 + n + n + n * p
+
+
+@numba.njit(cache=True, error_model="numpy")
+def evaluate(kind, theta, x, p, n, grad_theta, grad_x, want_grad):
+    """f(x); with ``want_grad`` also df/dtheta into ``grad_theta`` and df/dx into ``grad_x``."""
+    f = theta[p]
+    for j in range(p):
+        f += theta[j] * x[j]
+        if want_grad:
+            grad_theta[j] = x[j]
+            grad_x[j] = theta[j]
+    if want_grad:
+        grad_theta[p] = 1.0
+    a0 = p + 1
+    if kind == SIGMOID:
+        b0 = a0 + n
+        c0 = b0 + n * p
+        for k in range(n):
+            z = theta[c0 + k]
+            for j in range(p):
+                z += theta[b0 + k * p + j] * x[j]
+            s = 1.0 / (1.0 + math.exp(-z)) if z > -700.0 else 0.0
+            f += theta[a0 + k] * s
+            if want_grad:
+                ds = theta[a0 + k] * s * (1.0 - s)
+                grad_theta[a0 + k] = s
+                grad_theta[c0 + k] = ds
+                for j in range(p):
+                    grad_theta[b0 + k * p + j] = ds * x[j]
+                    grad_x[j] += ds * theta[b0 + k * p + j]
+    else:
+        s0 = a0 + n
+        c0 = s0 + n
+        for k in range(n):
+            scale = theta[s0 + k]
+            r2 = 0.0
+            for j in range(p):
+                dx = x[j] - theta[c0 + k * p + j]
+                r2 += dx * dx
+            rho = scale * scale * r2
+            e = math.exp(-0.5 * rho)
+            g = (p - rho) * e
+            f += theta[a0 + k] * g
+            if want_grad:
+                dg = -e * (1.0 + 0.5 * (p - rho))  # dg/drho
+                common = theta[a0 + k] * dg
+                grad_theta[a0 + k] = g
+                grad_theta[s0 + k] = common * 2.0 * scale * r2
+                for j in range(p):
+                    dx = x[j] - theta[c0 + k * p + j]
+                    grad_theta[c0 + k * p + j] = -common * 2.0 * scale * scale * dx
+                    grad_x[j] += common * 2.0 * scale * scale * dx
+    return f
+
+
+@numba.njit(cache=True, error_model="numpy")
+def one_step(kind, theta, X, p, n, want_jacobian, out, jacobian):
+    """One-step-ahead outputs of regressor rows ``X`` into ``out``; the Jacobian rows if asked."""
+    grad_x = np.empty(p)
+    scratch = np.empty(theta.size)
+    for t in range(X.shape[0]):
+        row = jacobian[t] if want_jacobian else scratch
+        out[t] = evaluate(kind, theta, X[t], p, n, row, grad_x, want_jacobian)
+
+
+@numba.njit(cache=True, error_model="numpy")
+def free_run(kind, theta, u, y_init, na, nb, nk, max_lag, n, want_jacobian, limit, out, jacobian):
+    """Simulate the normalised output ``out`` (len(u)) with its own past fed back.
+
+    The first ``max_lag`` outputs are ``y_init``. With ``want_jacobian``, row t - max_lag
+    of ``jacobian`` is d out[t] / d theta. Returns the first index where |out| exceeded
+    ``limit`` or turned non-finite (the run diverged; later outputs are NaN), else -1.
+    """
+    N = u.shape[0]
+    p = na
+    for i in range(nb.size):
+        p += nb[i]
+    x = np.empty(p)
+    grad_x = np.empty(p)
+    scratch = np.empty(theta.size)
+    for t in range(max_lag):
+        out[t] = y_init[t]
+    for t in range(max_lag, N):
+        for i in range(na):
+            x[i] = out[t - 1 - i]
+        col = na
+        for ch in range(nb.size):
+            for j in range(nb[ch]):
+                x[col] = u[t - nk[ch] - j, ch]
+                col += 1
+        row = jacobian[t - max_lag] if want_jacobian else scratch
+        f = evaluate(kind, theta, x, p, n, row, grad_x, want_jacobian)
+        if not (abs(f) <= limit):
+            for s in range(t, N):
+                out[s] = np.nan
+            return t
+        out[t] = f
+        if want_jacobian:
+            for i in range(na):
+                lag = t - 1 - i - max_lag
+                if lag >= 0:
+                    g = grad_x[i]
+                    previous = jacobian[lag]
+                    for q in range(theta.size):
+                        row[q] += g * previous[q]
+    return -1
