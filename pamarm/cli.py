@@ -6,6 +6,7 @@ import argparse
 import math
 import sys
 from collections.abc import Sequence
+from pathlib import Path
 
 from pamarm.profiles import PROFILE_DOCS, PROFILES
 from pamarm.trace import PARTIAL_SUFFIX, TraceError
@@ -99,6 +100,53 @@ def _simulate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _identify(args: argparse.Namespace) -> int:
+    import warnings
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", RuntimeWarning)
+        status = _identify_run(args)
+    for warning in caught:
+        print(f"pamarm identify: warning: {warning.message}", file=sys.stderr)
+    return status
+
+
+def _identify_run(args: argparse.Namespace) -> int:
+    from pamarm import identify, trace
+
+    inputs = [c.strip() for c in args.inputs.split(",") if c.strip()]
+    nb = _orders(args.nb, "--nb")
+    nk = _orders(args.nk, "--nk")
+    model = identify.identify(args.train, inputs, args.output, model=args.model, na=args.na, nb=nb, nk=nk,
+                              neurons=args.neurons, nonlinearity=args.nonlinearity, focus=args.focus,
+                              max_iter=args.max_iter, seed=args.seed)
+    print(f"{args.model} {args.output} <- {','.join(inputs)}: na={args.na} nb={args.nb} nk={args.nk} "
+          f"neurons={args.neurons} {args.nonlinearity}, {args.focus} focus, {len(model.history_)} iterations")
+    train = trace.read(args.train)
+    print(f"  training   {Path(args.train).name:<24} {identify.evaluate(model, train, inputs, args.output).table_row()}")
+    target = trace.read(args.validate) if args.validate else train
+    evaluation = identify.evaluate(model, target, inputs, args.output)
+    if args.validate:
+        print(f"  validation {Path(args.validate).name:<24} {evaluation.table_row()}")
+    if args.save:
+        model.save(args.save, metadata={"train": str(args.train), "inputs": inputs, "output": args.output,
+                                        "validate": args.validate, "validation_fit_percent": evaluation.fit_percent})
+        print(f"  model saved to {args.save}")
+    if args.plot:
+        identify.plot(evaluation, args.plot, f"{args.output} from {','.join(inputs)}: {args.model}, "
+                                             f"{Path(args.validate or args.train).name}")
+        print(f"  plot saved to {args.plot}")
+    return 0
+
+
+def _orders(text: str, flag: str) -> int | list[int]:
+    try:
+        values = [int(v) for v in str(text).split(",")]
+    except ValueError:
+        raise ValueError(f"{flag} takes a whole number or one per input (e.g. 2,3), got {text!r}") from None
+    return values[0] if len(values) == 1 else values
+
+
 def _positive_int(text: str) -> int:
     value = int(text)
     if value < 1:
@@ -146,6 +194,24 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--foxglove", action="store_true", help="add a per-sample protobuf channel (Foxglove, Rerun)")
     sim.add_argument("-q", "--quiet", action="store_true", help="no progress lines")
     sim.set_defaults(run=_simulate)
+
+    ident = sub.add_parser("identify", help="fit a NARX model to a trace and score its free run")
+    ident.add_argument("train", help="training trace (.mcap)")
+    ident.add_argument("--model", default="mlp-narx", help="model kind: mlp-narx")
+    ident.add_argument("--inputs", default="u1", help="comma-separated input columns (default u1)")
+    ident.add_argument("--output", default="q1", help="output column (default q1)")
+    ident.add_argument("--na", type=int, default=2, help="past outputs")
+    ident.add_argument("--nb", default="2", help="past values per input (one number, or one per input)")
+    ident.add_argument("--nk", default="1", help="input delay in samples (one number, or one per input)")
+    ident.add_argument("--neurons", type=int, default=10)
+    ident.add_argument("--nonlinearity", default="sigmoid", choices=("sigmoid", "wavelet"))
+    ident.add_argument("--focus", default="prediction", choices=("prediction", "simulation"))
+    ident.add_argument("--max-iter", type=int, default=20, help="Levenberg-Marquardt iterations per stage")
+    ident.add_argument("--seed", type=int, default=0)
+    ident.add_argument("--validate", help="validation trace: scores are given on it")
+    ident.add_argument("--save", help="write the model (JSON)")
+    ident.add_argument("--plot", help="write a PNG of measured vs simulated output and the error")
+    ident.set_defaults(run=_identify)
     return parser
 
 
@@ -160,7 +226,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         return args.run(args)
-    except (ValueError, TraceError) as error:
+    except (ValueError, TraceError, RuntimeError) as error:
         print(f"pamarm {args.subcommand}: error: {error}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

@@ -47,3 +47,24 @@ def test_python_dash_m_runs_the_same_command_line():
     result = subprocess.run([sys.executable, "-m", "pamarm", "info", "--profile", "anh"],
                             capture_output=True, text=True, check=True, cwd=ROOT)
     assert "profile anh" in result.stdout and "valve_conductance" in result.stdout
+
+
+def test_identify_fits_validates_saves_and_plots(tmp_path, capsys):
+    from pamarm.identification import load_model_file
+    from pamarm.simulate import simulate
+
+    train = simulate(tmp_path / "train.mcap", "festo", "seed001-train", samples=4000, seed=1)
+    test = simulate(tmp_path / "test.mcap", "festo", "seed001-test", samples=2000, seed=2)
+    args = ["identify", str(train), "--inputs", "u1", "--output", "q1", "--na", "2", "--nb", "2", "--nk", "20",
+            "--neurons", "3", "--nonlinearity", "wavelet", "--focus", "simulation", "--validate", str(test),
+            "--save", str(tmp_path / "m.json"), "--plot", str(tmp_path / "fit.png")]
+    assert main(args) == 0
+    out = capsys.readouterr().out
+    assert "validation test.mcap" in out and "fitness" in out and "error band" in out and " deg" in out
+    model = load_model_file(tmp_path / "m.json")
+    assert model.nonlinearity == "wavelet" and model.metadata["output"] == "q1"
+    assert (tmp_path / "fit.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert main(["identify", str(train), "--inputs", "u7", "--output", "q1"]) == 2
+    assert "has no input column(s) u7; its columns: u1, u2" in capsys.readouterr().err
+    assert main(["identify", str(train), "--model", "gpt"]) == 2
+    assert "unknown model 'gpt'" in capsys.readouterr().err
