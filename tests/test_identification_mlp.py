@@ -8,9 +8,17 @@ import warnings
 import numpy as np
 import pytest
 
-from pamarm.identification import (MlpNarx, ModelFileError, Orders, error_band, fit_percent, fitness,
-                                   load_model_file, rmse)
-from pamarm.identification import networks
+from pamarm.identification import (
+    MlpNarx,
+    ModelFileError,
+    Orders,
+    error_band,
+    fit_percent,
+    fitness,
+    load_model_file,
+    networks,
+    rmse,
+)
 
 
 def _arx_data(n=3000, seed=0, noise=0.0):
@@ -114,8 +122,8 @@ def test_simulation_focus_beats_prediction_focus_on_a_hysteretic_system():
 
 @pytest.mark.parametrize("nonlinearity", ["sigmoid", "wavelet"])
 def test_save_and_load_give_identical_outputs(tmp_path, nonlinearity):
-    u = np.column_stack(_hysteretic_data(1500)[:1] + (np.sin(np.arange(1500) / 50),))
-    y = _hysteretic_data(1500)[1]
+    u_play, y = _hysteretic_data(1500)
+    u = np.column_stack([u_play, np.sin(np.arange(1500) / 50)])
     model = MlpNarx(na=2, nb=(2, 1), nk=(1, 3), neurons=4, nonlinearity=nonlinearity).fit(u, y)
     path = tmp_path / "m.json"
     model.save(path, metadata={"trace": "x.mcap"})
