@@ -32,9 +32,10 @@ class MlpNarx:
         nk: input delay in samples (int or one per input).
         neurons: number of sigmoid or wavelet units (0: a linear ARX model).
         nonlinearity: "sigmoid" (MATLAB sigmoidnet) or "wavelet" (wavenet's wavelet units).
-        focus: "prediction" minimises the one-step error; "simulation" then refines the
-            free-run error from that start.
-        max_iter: Levenberg-Marquardt iterations per stage (20 in the seed).
+        focus: "prediction" minimises the one-step error; "simulation" minimises the
+            free-run error, from a short one-step warm start (max_iter // 4, at least 3
+            iterations).
+        max_iter: Levenberg-Marquardt iterations (20 in the seed).
         seed: seeds the initial unit weights.
 
     Fitted attributes: ``theta_`` (parameters), ``orders_``, ``max_lag_``,
@@ -78,10 +79,22 @@ class MlpNarx:
         X, target = orders.regressors(un, yn), yn[orders.max_lag:]
         theta = self._initial(X, target)
         self.history_: list[float] = []
-        theta = self._levenberg_marquardt(theta, lambda th, jac: self._one_step_residual(th, X, target, jac))
+        warm_start = max(3, int(self.max_iter) // 4) if self.focus == "simulation" else int(self.max_iter)
+        theta = self._levenberg_marquardt(theta, lambda th, jac: self._one_step_residual(th, X, target, jac),
+                                          warm_start)
         if self.focus == "simulation":
-            theta = self._levenberg_marquardt(theta, lambda th, jac: self._free_run_residual(th, un, yn, jac))
+            free_run = lambda th, jac: self._free_run_residual(th, un, yn, jac)  # noqa: E731
+            if not np.all(np.isfinite(free_run(theta, False)[0])):
+                # The one-step optimum runs away when fed its own outputs (common with smooth,
+                # finely sampled data): start the free-run stage from its linear part, made stable.
+                theta = self._silenced(theta, X.shape[1])
+            if np.all(np.isfinite(free_run(theta, False)[0])):
+                theta = self._levenberg_marquardt(theta, free_run, int(self.max_iter))
+            else:
+                warnings.warn("no stable free run to start the simulation focus from; the model keeps its "
+                              "prediction-focus parameters", RuntimeWarning, stacklevel=2)
         self.theta_ = theta
+        self.__dict__.pop("_jacobian_buffers", None)
         return self
 
     def _initial(self, X: np.ndarray, target: np.ndarray) -> np.ndarray:
@@ -103,9 +116,30 @@ class MlpNarx:
             theta[a0 + 2 * n:] = X[rows].reshape(-1)  # centres on data points
         return theta
 
+    def _silenced(self, theta: np.ndarray, p: int) -> np.ndarray:
+        """The units' output weights zeroed and the output recursion's poles moved inside the unit circle."""
+        theta = theta.copy()
+        theta[p + 1:p + 1 + self._n] = 0.0
+        na = self.orders_.na
+        if na:
+            roots = np.roots(np.concatenate([[1.0], -theta[:na]]))
+            radius = np.abs(roots)
+            outside = radius >= 0.999
+            roots[outside] = roots[outside] / radius[outside] ** 2 * 0.999  # reflect, keeping the frequency
+            theta[:na] = -np.real(np.poly(roots))[1:]
+        return theta
+
+    def _buffer(self, rows: int, cols: int) -> np.ndarray:
+        """One of two reused Jacobian buffers, alternately (the current and the candidate step's)."""
+        buffers = self.__dict__.setdefault("_jacobian_buffers", [])
+        if not buffers or buffers[0].shape != (rows, cols):
+            buffers[:] = [np.empty((rows, cols)), np.empty((rows, cols))]
+        buffers.reverse()
+        return buffers[0]
+
     def _one_step_residual(self, theta, X, target, want_jacobian):
         out = np.empty(len(X))
-        jacobian = np.empty((len(X), theta.size)) if want_jacobian else np.empty((1, theta.size))
+        jacobian = self._buffer(len(X), theta.size) if want_jacobian else np.empty((1, theta.size))
         networks.one_step(self._kind, theta, X, X.shape[1], self._n, want_jacobian, out, jacobian)
         return target - out, jacobian
 
@@ -113,7 +147,7 @@ class MlpNarx:
         o = self.orders_
         out = np.empty(len(yn))
         rows = len(yn) - o.max_lag
-        jacobian = np.empty((rows, theta.size)) if want_jacobian else np.empty((1, theta.size))
+        jacobian = self._buffer(rows, theta.size) if want_jacobian else np.empty((1, theta.size))
         diverged = networks.free_run(self._kind, theta, un, yn[:o.max_lag], o.na, np.array(o.nb), np.array(o.nk),
                                      o.max_lag, self._n, want_jacobian, LIMIT, out, jacobian)
         residual = yn[o.max_lag:] - out[o.max_lag:]
@@ -121,11 +155,16 @@ class MlpNarx:
             residual = np.full(rows, np.inf)
         return residual, jacobian
 
-    def _levenberg_marquardt(self, theta, residual_fn):
+    def _levenberg_marquardt(self, theta, residual_fn, iterations: int):
+        """Levenberg-Marquardt with Marquardt's diagonal scaling and Nielsen's damping update.
+
+        Candidates are evaluated with their Jacobian, so an accepted step needs no second
+        evaluation; the gain ratio (actual over predicted decrease) steers the damping.
+        """
         residual, jacobian = residual_fn(theta, True)
         cost = float(residual @ residual)
-        damping = 1e-3
-        for _ in range(int(self.max_iter)):
+        damping, growth = 1e-3, 2.0
+        for _ in range(iterations):
             if not np.isfinite(cost):
                 break
             jtj = jacobian.T @ jacobian
@@ -137,21 +176,26 @@ class MlpNarx:
                 try:
                     step = np.linalg.solve(jtj + damping * np.diag(diagonal), gradient)
                 except np.linalg.LinAlgError:
-                    damping *= 10.0
+                    damping *= growth
+                    growth *= 2.0
                     continue
                 candidate = theta + step
-                new_residual, _ = residual_fn(candidate, False)
+                new_residual, new_jacobian = residual_fn(candidate, True)
                 new_cost = float(new_residual @ new_residual)
-                if np.isfinite(new_cost) and new_cost < cost:
-                    theta, cost = candidate, new_cost
-                    damping = max(damping / 10.0, 1e-12)
+                predicted = float(step @ (damping * diagonal * step + gradient))
+                if np.isfinite(new_cost) and new_cost < cost and predicted > 0:
+                    ratio = (cost - new_cost) / predicted
+                    damping *= max(1.0 / 3.0, 1.0 - (2.0 * ratio - 1.0) ** 3)
+                    damping = max(damping, 1e-12)
+                    growth = 2.0
+                    theta, cost, residual, jacobian = candidate, new_cost, new_residual, new_jacobian
                     improved = True
                     break
-                damping *= 10.0
+                damping *= growth
+                growth *= 2.0
             if not improved:
                 break
             self.history_.append(cost / len(residual))
-            residual, jacobian = residual_fn(theta, True)
         return theta
 
     # --- using the model ----------------------------------------------------------------------

@@ -27,7 +27,7 @@ def n_params(kind: int, p: int, n: int) -> int:
     return p + 1 + n + n * p + n if kind == SIGMOID else p + 1 + n + n + n * p
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True, error_model="numpy", fastmath=True)
 def evaluate(kind, theta, x, p, n, grad_theta, grad_x, want_grad):
     """f(x); with ``want_grad`` also df/dtheta into ``grad_theta`` and df/dx into ``grad_x``."""
     f = theta[p]
@@ -80,7 +80,7 @@ def evaluate(kind, theta, x, p, n, grad_theta, grad_x, want_grad):
     return f
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True, error_model="numpy", fastmath=True)
 def one_step(kind, theta, X, p, n, want_jacobian, out, jacobian):
     """One-step-ahead outputs of regressor rows ``X`` into ``out``; the Jacobian rows if asked."""
     grad_x = np.empty(p)
@@ -90,7 +90,7 @@ def one_step(kind, theta, X, p, n, want_jacobian, out, jacobian):
         out[t] = evaluate(kind, theta, X[t], p, n, row, grad_x, want_jacobian)
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True, error_model="numpy", fastmath=True)
 def free_run(kind, theta, u, y_init, na, nb, nk, max_lag, n, want_jacobian, limit, out, jacobian):
     """Simulate the normalised output ``out`` (len(u)) with its own past fed back.
 

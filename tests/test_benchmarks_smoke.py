@@ -32,3 +32,16 @@ def test_simulate_benchmark_measures_every_figure(tmp_path):
                                 read_samples=5000)
     for key in ("in_process_rtf", "end_to_end_rtf", "workers_speedup", "read_1m_s"):
         assert result[key] > 0
+
+
+def test_identification_benchmark_and_reproduction_scripts_run(tmp_path):
+    root = Path(__file__).resolve().parents[1]
+    out = subprocess.run([sys.executable, str(root / "scripts" / "bench_identification.py"), "--quick"],
+                         capture_output=True, text=True, check=True).stdout
+    assert "pamarm MlpNarx, simulation focus" in out and "scikit-learn MLPRegressor" in out
+    report = tmp_path / "REPRODUCTION.md"
+    subprocess.run([sys.executable, str(root / "scripts" / "reproduce_seed001.py"), "--quick", "-q",
+                    "--out", str(tmp_path / "figures"), "--report", str(report)], check=True, capture_output=True)
+    text = report.read_text()
+    assert "| upper | U/phi | 2 | 1 | sigmoid | 64.78 |" in text and text.count("![seed001_") == 4
+    assert (tmp_path / "figures" / "seed001_lower_dp.png").exists()

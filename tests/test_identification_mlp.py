@@ -98,7 +98,7 @@ def test_free_run_jacobian_matches_finite_differences():
 
 
 def test_free_run_and_one_step_agree_where_they_must():
-    u, y = _hysteretic_data(2000)
+    u, y = _arx_data(2000, noise=0.01)
     model = MlpNarx(na=2, nb=3, nk=2, neurons=5).fit(u, y)
     lag = model.max_lag_
     assert lag == 4
