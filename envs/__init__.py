@@ -7,6 +7,7 @@ from typing import Any
 import gymnasium as gym
 
 from pamarm.envs.pam_arm import PamArmEnv
+from pamarm.envs.recorder import RerunRecorder
 
 ENV_ID = "pamarm/PamArm-v0"
 
@@ -27,4 +28,4 @@ def register() -> None:
         gym.register(id=ENV_ID, entry_point="pamarm.envs:make_pam_arm")
 
 
-__all__ = ["ENV_ID", "PamArmEnv", "make_pam_arm", "register"]
+__all__ = ["ENV_ID", "PamArmEnv", "RerunRecorder", "make_pam_arm", "register"]

@@ -139,6 +139,18 @@ def _identify_run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _play(args: argparse.Namespace) -> int:
+    from pamarm.playback import play
+
+    if not (args.save or args.spawn or args.connect):
+        raise ValueError("choose where the recording goes: --save OUT.rrd, --spawn or --connect ADDR")
+    out = play(args.trace, models=args.model, save=args.save, spawn=args.spawn, connect=args.connect,
+               recover=args.recover)
+    if out is not None:
+        print(f"wrote {out}")
+    return 0
+
+
 def _orders(text: str, flag: str) -> int | list[int]:
     try:
         values = [int(v) for v in str(text).split(",")]
@@ -212,6 +224,16 @@ def build_parser() -> argparse.ArgumentParser:
     ident.add_argument("--save", help="write the model (JSON)")
     ident.add_argument("--plot", help="write a PNG of measured vs simulated output and the error")
     ident.set_defaults(run=_identify)
+
+    play = sub.add_parser("play", help="replay a trace (and models' predictions) in Rerun")
+    play.add_argument("trace", help="trace file (.mcap)")
+    play.add_argument("--model", action="append", default=[], help="overlay this model's free run (repeatable)")
+    sink = play.add_mutually_exclusive_group()
+    sink.add_argument("--save", help="write a .rrd recording (headless)")
+    sink.add_argument("--spawn", action="store_true", help="open the Rerun viewer")
+    sink.add_argument("--connect", metavar="ADDR", help="send to a running viewer (rerun+http://host:port/proxy)")
+    play.add_argument("--recover", action="store_true", help="replay what an interrupted trace holds")
+    play.set_defaults(run=_play)
     return parser
 
 

@@ -298,7 +298,8 @@ def read(path: str | os.PathLike, recover: bool = False) -> Trace:
         problem = f"{path}: the end record counts {end['samples']} samples but the blocks hold {samples}"
     if problem is not None:
         if not recover or meta is None:
-            raise TraceError(problem + ("" if recover else "; read(..., recover=True) keeps the complete blocks"))
+            raise TraceError(problem + ("" if recover else "; read it with recover=True (pamarm play --recover) "
+                                                           "to keep the complete blocks"))
         warnings.warn(f"{problem}; recovered {samples} samples", stacklevel=2)
     columns = tuple(meta["columns"])
     data = np.concatenate(blocks, axis=1) if blocks else np.zeros((len(columns), 0))

@@ -45,3 +45,10 @@ def test_identification_benchmark_and_reproduction_scripts_run(tmp_path):
     text = report.read_text()
     assert "| upper | U/phi | 2 | 1 | sigmoid | 64.78 |" in text and text.count("![seed001_") == 4
     assert (tmp_path / "figures" / "seed001_lower_dp.png").exists()
+
+
+def test_playback_benchmark_script_runs():
+    root = Path(__file__).resolve().parents[1]
+    out = subprocess.run([sys.executable, str(root / "scripts" / "bench_playback.py"), "--samples", "3000"],
+                         capture_output=True, text=True, check=True).stdout
+    assert "3,000-sample trace to .rrd" in out
