@@ -27,24 +27,25 @@ def _settings(model) -> dict[str, Any]:
 
 
 def save_model(model, path: str | os.PathLike, metadata: dict | None = None) -> None:
-    if not hasattr(model, "theta_"):
+    if not hasattr(model, "theta_") and not hasattr(model, "chromosome_"):
         raise RuntimeError("cannot save an unfitted model")
-    document = {
-        "format": FORMAT, "version": VERSION, "class": type(model).__name__,
-        "settings": _settings(model),
-        "fitted": {
+    if hasattr(model, "_fitted_to_json"):
+        fitted = model._fitted_to_json()
+    else:
+        fitted = {
             "theta": model.theta_.tolist(),
             "input_low": model.input_scaler_.low.tolist(), "input_high": model.input_scaler_.high.tolist(),
             "output_low": model.output_scaler_.low.tolist(), "output_high": model.output_scaler_.high.tolist(),
             "n_inputs": model.n_inputs_, "history": list(getattr(model, "history_", [])),
-        },
-        "metadata": metadata or {},
-    }
+        }
+    document = {"format": FORMAT, "version": VERSION, "class": type(model).__name__, "settings": _settings(model),
+                "fitted": fitted, "metadata": metadata or {}}
     Path(path).write_text(json.dumps(document, indent=1))
 
 
 def load_model_file(path: str | os.PathLike):
     """Load a model saved by ``model.save``; raises :class:`ModelFileError` for anything else."""
+    from pamarm.identification.fuzzy_narx import FuzzyNarx
     from pamarm.identification.mlp_narx import NONLINEARITIES, MlpNarx
     from pamarm.identification.narx import Normaliser, Orders
 
@@ -57,7 +58,15 @@ def load_model_file(path: str | os.PathLike):
         raise ModelFileError(f"{path}: not a pamarm model file (no format {FORMAT!r})")
     if document.get("version") != VERSION:
         raise ModelFileError(f"{path}: model format version {document.get('version')!r}; this pamarm reads {VERSION}")
-    classes = {"MlpNarx": MlpNarx}
+    classes = {"MlpNarx": MlpNarx, "FuzzyNarx": FuzzyNarx}
+    if document.get("class") == "FuzzyNarx":
+        try:
+            model = FuzzyNarx(**{k: v for k, v in document["settings"].items() if k != "ga"}, **document["settings"]["ga"])
+            model._fitted_from_json(document["fitted"])
+        except (KeyError, TypeError, ValueError) as error:
+            raise ModelFileError(f"{path}: damaged model file ({type(error).__name__}: {error})") from None
+        model.metadata = document.get("metadata", {})
+        return model
     try:
         cls = classes[document["class"]]
         model = cls(**document["settings"])

@@ -1,0 +1,214 @@
+"""Compiled evaluation of MISO NARX fuzzy models (seed 000), for the genetic algorithm.
+
+A model has ``nv`` premise variables on normalised universes [-1, 1], each with an odd
+number of symmetric triangular membership functions (centres ``centres[i, :counts[i]]``,
+-1 and 1 at the ends, base vertices on the neighbours' apexes), so a sample fires at most
+2^nv rules and the weights of the fired rules sum to one. Rule r's consequent is either
+first-order, theta[r] . [x, 1] with the regressors x (``wls``), or the constant its seed
+point gives (``ga``, zero-order). Sources of variables and regressors are rows
+``(kind, channel, lag)``: kind 0 is the output y(k - lag) (the model's own in a free run),
+kind 1 the external signal ``ext[k - lag, channel]`` (inputs and their derivatives).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+OUTPUT, EXTERNAL = 0, 1
+WLS, GA = 0, 1
+
+
+@numba.njit(cache=True)
+def _source(kind, channel, lag, k, y, ext):
+    if kind == OUTPUT:
+        return y[k - lag]
+    return ext[k - lag, channel]
+
+
+@numba.njit(cache=True)
+def _locate(x, centres, count):
+    """Interval index j (centres[j] <= x <= centres[j+1]) and the membership of centre j."""
+    if x <= -1.0:
+        return 0, 1.0
+    if x >= 1.0:
+        return count - 2, 0.0
+    j = 0
+    while j < count - 2 and x > centres[j + 1]:
+        j += 1
+    width = centres[j + 1] - centres[j]
+    return j, (centres[j + 1] - x) / width
+
+
+@numba.njit(cache=True)
+def _rule_constant(digits, counts, nv, rb_power, direction, out_centres, out_count, out_scale):
+    """Zero-order consequent of a rule: the output value of the seed point nearest its grid point."""
+    projection = 0.0
+    extent = 0.0
+    for i in range(nv):
+        even = -1.0 + 2.0 * digits[i] / (counts[i] - 1)
+        g = math.copysign(abs(even) ** rb_power, even)
+        projection += direction[i] * g
+        extent += abs(direction[i])
+    s = projection / extent if extent > 0 else 0.0
+    best, value = 1e300, 0.0
+    for m in range(out_count):
+        d = abs(s - out_centres[m])
+        if d < best:
+            best, value = d, out_centres[m]
+    return out_scale * value
+
+
+@numba.njit(cache=True)
+def _fire(z, centres, counts, nv, index, weight, digits_all):
+    """The fired rules of premise values ``z``: rule indices, weights (summing to 1), digits."""
+    base = np.empty(nv, dtype=np.int64)
+    mu = np.empty(nv)
+    for i in range(nv):
+        base[i], mu[i] = _locate(z[i], centres[i], counts[i])
+    n_fired = 1 << nv
+    for f in range(n_fired):
+        r = 0
+        w = 1.0
+        stride = 1
+        for i in range(nv):
+            upper = (f >> i) & 1
+            digit = base[i] + upper
+            digits_all[f, i] = digit
+            w *= (1.0 - mu[i]) if upper else mu[i]
+            r += digit * stride
+            stride *= counts[i]
+        index[f] = r
+        weight[f] = w
+    return n_fired
+
+
+@numba.njit(cache=True)
+def _premise(k, y, ext, premise_src, gains, nv, z):
+    for i in range(nv):
+        v = gains[i] * _source(premise_src[i, 0], premise_src[i, 1], premise_src[i, 2], k, y, ext)
+        z[i] = min(max(v, -1.0), 1.0)
+
+
+@numba.njit(cache=True)
+def _regressors(k, y, ext, regress_src, x):
+    nx = regress_src.shape[0]
+    for j in range(nx):
+        x[j] = _source(regress_src[j, 0], regress_src[j, 1], regress_src[j, 2], k, y, ext)
+    x[nx] = 1.0
+
+
+@numba.njit(cache=True)
+def fit_consequents(y, ext, start, premise_src, regress_src, centres, counts, gains, ridge):
+    """First-order consequents by weighted least squares per rule (one-step, measured outputs)."""
+    nv = premise_src.shape[0]
+    d = regress_src.shape[0] + 1
+    n_rules = 1
+    for i in range(nv):
+        n_rules *= counts[i]
+    A = np.zeros((n_rules, d, d))
+    b = np.zeros((n_rules, d))
+    z = np.empty(nv)
+    x = np.empty(d)
+    index = np.empty(1 << nv, dtype=np.int64)
+    weight = np.empty(1 << nv)
+    digits = np.empty((1 << nv, nv), dtype=np.int64)
+    for k in range(start, y.size):
+        _premise(k, y, ext, premise_src, gains, nv, z)
+        _regressors(k, y, ext, regress_src, x)
+        n_fired = _fire(z, centres, counts, nv, index, weight, digits)
+        for f in range(n_fired):
+            w = weight[f]
+            if w == 0.0:
+                continue
+            r = index[f]
+            for p in range(d):
+                wx = w * x[p]
+                b[r, p] += wx * y[k]
+                for q in range(p, d):
+                    A[r, p, q] += wx * x[q]
+    theta = np.zeros((n_rules, d))
+    for r in range(n_rules):
+        scale = 0.0
+        for p in range(d):
+            scale += A[r, p, p]
+        M = np.empty((d, d))
+        for p in range(d):
+            for q in range(d):
+                M[p, q] = A[r, p, q] if q >= p else A[r, q, p]
+            M[p, p] += ridge * (scale / d + 1e-12)
+        theta[r] = np.linalg.solve(M, b[r])
+    return theta
+
+
+@numba.njit(cache=True)
+def free_run(y_init, ext, start, n, premise_src, regress_src, centres, counts, gains, mode, theta,
+             rb_power, direction, out_centres, out_count, out_scale, limit, out):
+    """Simulate ``n`` samples (normalised) into ``out``, the model's own outputs fed back.
+
+    The first ``start`` outputs are ``y_init``. Returns the first index where the output
+    left [-limit, limit] (diverged; later outputs NaN), or -1.
+    """
+    nv = premise_src.shape[0]
+    d = regress_src.shape[0] + 1
+    z = np.empty(nv)
+    x = np.empty(d)
+    index = np.empty(1 << nv, dtype=np.int64)
+    weight = np.empty(1 << nv)
+    digits = np.empty((1 << nv, nv), dtype=np.int64)
+    for k in range(start):
+        out[k] = y_init[k]
+    for k in range(start, n):
+        _premise(k, out, ext, premise_src, gains, nv, z)
+        if mode == WLS:
+            _regressors(k, out, ext, regress_src, x)
+        n_fired = _fire(z, centres, counts, nv, index, weight, digits)
+        value = 0.0
+        for f in range(n_fired):
+            w = weight[f]
+            if w == 0.0:
+                continue
+            if mode == WLS:
+                r = index[f]
+                c = 0.0
+                for p in range(d):
+                    c += theta[r, p] * x[p]
+            else:
+                c = _rule_constant(digits[f], counts, nv, rb_power, direction, out_centres, out_count, out_scale)
+            value += w * c
+        if not (abs(value) <= limit):
+            for s in range(k, n):
+                out[s] = np.nan
+            return k
+        out[k] = value
+    return -1
+
+
+@numba.njit(cache=True, parallel=True)
+def population_mse(y, ext, start, fit_from, premise_src, regress_src, centres, counts, gains, mode, rb_power,
+                   direction, out_centres, out_count, out_scale, ridge, limit, scale):
+    """Free-run MSE (in display units: ``scale`` per normalised unit) of every chromosome, in parallel.
+
+    Per-chromosome arrays have a leading population axis. A diverged run scores inf.
+    """
+    pop = centres.shape[0]
+    result = np.empty(pop)
+    for c in numba.prange(pop):
+        if mode == WLS:
+            theta = fit_consequents(y, ext, start, premise_src, regress_src, centres[c], counts[c], gains[c], ridge)
+        else:
+            theta = np.zeros((1, regress_src.shape[0] + 1))
+        out = np.empty(y.size)
+        diverged = free_run(y, ext, start, y.size, premise_src, regress_src, centres[c], counts[c], gains[c], mode,
+                            theta, rb_power[c], direction[c], out_centres[c], out_count[c], out_scale[c], limit, out)
+        if diverged >= 0:
+            result[c] = np.inf
+            continue
+        total = 0.0
+        for k in range(fit_from, y.size):
+            e = (out[k] - y[k]) * scale
+            total += e * e
+        result[c] = total / (y.size - fit_from)
+    return result

@@ -1,0 +1,343 @@
+"""MISO NARX fuzzy models tuned by the modified genetic algorithm (seed 000).
+
+Structures (every joint's model sees every input, MISO):
+
+- ``uudot``: premise and (zero-order) consequents on u_c(k - nk) and du_c(k - nk) for every
+  input c, du the backward difference: a static map, as the paper's UUdot model;
+- ``narx11``: premise y(k-1), u_c(k-nk); first-order local ARX consequents in the same
+  regressors (Eq. 3/5 of the seed);
+- ``narx22``: the same premise (the scheduling vector, a subset of the regressors as Eq. 4
+  allows); consequents in y(k-1), y(k-2), u_c(k-nk), u_c(k-nk-1).
+
+Consequents: ``"wls"`` (first-order; given the GA's antecedents, each rule's local ARX
+parameters are the weighted least-squares fit, the Takagi-Sugeno local learning the paper
+leaves open) or ``"ga"`` (zero-order: each rule's constant is its seed point's output
+value, all tuned by the GA). ``uudot`` is always zero-order.
+
+Encoding (binary, after the seed's Table 1, where it is garbled with these choices): per
+premise variable the number of MFs (1 bit: 3 or 5; uudot: 2 bits: 3, 5, 7, 9), the spacing
+magnitude (7 bits in [0.1, 1]) and its sign bit (p or 1/p, so p spans [0.1, 10]), and the
+input scaling (10 bits, log-spaced in [0.25, 4]: the data are normalised to [-1, 1] first,
+so the paper's [0, 100] volts-scale gain becomes a gain around 1); for zero-order models
+also the output MF count (2 bits: 3-9), output spacing (7 + 1 bits), output scaling
+(10 bits in [0, 2]), rule-base angle (10 bits over [0, 2 pi), steps of pi/512) and
+rule-base spacing (7 + 1 bits). Fitness: 1e4 / MSE of the free run (Eq. 8), in
+``output_unit_scale`` units (degrees for angles through the trace adapter).
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+import warnings
+
+import numpy as np
+
+from pamarm.identification import fuzzy_kernels as fk
+from pamarm.identification import mga
+from pamarm.identification.metrics import fit_percent
+from pamarm.identification.narx import Normaliser, as_inputs, as_output
+
+STRUCTURES = ("uudot", "narx11", "narx22")
+CONSEQUENTS = ("wls", "ga")
+LIMIT = 1e3
+_MAG_BITS, _GAIN_BITS, _SCALE_BITS, _ANGLE_BITS = 7, 10, 10, 10
+
+
+def _bits_to_int(bits: np.ndarray) -> int:
+    return int(np.dot(bits, 1 << np.arange(len(bits))[::-1]))
+
+
+def _spacing(bits: np.ndarray) -> float:
+    magnitude = 0.1 + 0.9 * _bits_to_int(bits[:_MAG_BITS]) / (2 ** _MAG_BITS - 1)
+    return magnitude if bits[_MAG_BITS] == 0 else 1.0 / magnitude
+
+
+def centres(count: int, power: float) -> np.ndarray:
+    """MF apexes: even positions raised to ``power``, sign kept (5 sets, p = 2: 0.5 -> 0.25)."""
+    even = np.linspace(-1.0, 1.0, count)
+    return np.sign(even) * np.abs(even) ** power
+
+
+class FuzzyNarx:
+    """MISO NARX fuzzy model identified by the modified GA.
+
+    Args:
+        structure: "uudot", "narx11" or "narx22".
+        consequents: "wls" (first-order, least squares) or "ga" (zero-order, pure GA).
+        nk: input delay in samples.
+        population, generations, seed: the GA's N, generation limit and seed; other GA
+            parameters (D, rho, L_e, L_t, q, p_c, p_m, G) as keyword arguments (see
+            :class:`pamarm.identification.mga.GaSettings`).
+        output_unit_scale: factor from y's unit to the unit of the fitness (e.g. 180/pi).
+        ridge: relative ridge of the per-rule least squares.
+        quiet: no progress line per generation.
+
+    Fitted attributes: ``chromosome_``, ``history_`` (best fitness per generation, never
+    falling), ``fitness_``, ``max_lag_``, ``n_inputs_``, ``theta_`` (per-rule consequents),
+    ``input_scaler_``, ``output_scaler_``, ``counts_`` and ``centres_`` (the MFs).
+    """
+
+    def __init__(self, structure: str = "narx11", consequents: str = "wls", nk: int = 1, population: int = 40,
+                 generations: int = 150, seed: int = 0, output_unit_scale: float = 1.0, ridge: float = 1e-6,
+                 quiet: bool = True, **ga):
+        self.structure, self.consequents, self.nk = structure, consequents, nk
+        self.population, self.generations, self.seed = population, generations, seed
+        self.output_unit_scale, self.ridge, self.quiet = output_unit_scale, ridge, quiet
+        self.ga = dict(ga)
+
+    # --- structure ----------------------------------------------------------------------------
+    def _layout(self, n_inputs: int) -> None:
+        if self.structure not in STRUCTURES:
+            raise ValueError(f"structure must be one of {', '.join(STRUCTURES)}, got {self.structure!r}")
+        if self.consequents not in CONSEQUENTS:
+            raise ValueError(f"consequents must be one of {', '.join(CONSEQUENTS)}, got {self.consequents!r}")
+        if isinstance(self.nk, bool) or int(self.nk) != self.nk or self.nk < 0:
+            raise ValueError(f"nk must be a whole number >= 0, got {self.nk!r}")
+        nk, m = int(self.nk), n_inputs
+        if self.structure == "uudot":
+            premise = [(fk.EXTERNAL, c, nk) for c in range(m)] + [(fk.EXTERNAL, m + c, nk) for c in range(m)]
+            regress = premise
+            self._mode = fk.GA
+        else:
+            premise = [(fk.OUTPUT, 0, 1)] + [(fk.EXTERNAL, c, nk) for c in range(m)]
+            regress = premise if self.structure == "narx11" else (
+                [(fk.OUTPUT, 0, 1), (fk.OUTPUT, 0, 2)] + [(fk.EXTERNAL, c, nk + j) for c in range(m) for j in (0, 1)])
+            self._mode = fk.WLS if self.consequents == "wls" else fk.GA
+        self._premise = np.array(premise, dtype=np.int64)
+        self._regress = np.array(regress, dtype=np.int64)
+        self.max_lag_ = max(int(self._premise[:, 2].max()), int(self._regress[:, 2].max()), 1)
+        nv = len(premise)
+        mf_bits = 2 if self.structure == "uudot" else 1
+        self._fields = [mf_bits, _MAG_BITS + 1, _GAIN_BITS] * nv
+        if self._mode == fk.GA:
+            self._fields += [2, _MAG_BITS + 1, _SCALE_BITS, _ANGLE_BITS, _MAG_BITS + 1]
+
+    def _decode(self, chromosome: np.ndarray) -> dict:
+        nv = len(self._premise)
+        mf_bits = self._fields[0]
+        bounds = np.cumsum([0, *self._fields])
+        field = [chromosome[bounds[i]:bounds[i + 1]] for i in range(len(self._fields))]
+        counts = np.array([3 + 2 * _bits_to_int(field[3 * i]) for i in range(nv)], dtype=np.int64)
+        del mf_bits
+        grid = np.zeros((nv, 9))
+        for i in range(nv):
+            grid[i, :counts[i]] = centres(counts[i], _spacing(field[3 * i + 1]))
+        gains = np.array([0.25 * 16.0 ** (_bits_to_int(field[3 * i + 2]) / (2 ** _GAIN_BITS - 1)) for i in range(nv)])
+        decoded = {"counts": counts, "centres": grid, "gains": gains, "out_centres": np.zeros(9), "out_count": 1,
+                   "out_scale": 0.0, "rb_power": 1.0, "direction": np.zeros(nv)}
+        if self._mode == fk.GA:
+            o = 3 * nv
+            out_count = 3 + 2 * _bits_to_int(field[o])
+            decoded["out_centres"][:out_count] = centres(out_count, _spacing(field[o + 1]))
+            decoded["out_count"] = out_count
+            decoded["out_scale"] = 2.0 * _bits_to_int(field[o + 2]) / (2 ** _SCALE_BITS - 1)
+            angle = 2 * math.pi * _bits_to_int(field[o + 3]) / 2 ** _ANGLE_BITS
+            decoded["rb_power"] = _spacing(field[o + 4])
+            direction = np.full(nv, math.sin(angle) / math.sqrt(max(nv - 1, 1)))
+            direction[0] = math.cos(angle)
+            decoded["direction"] = direction
+        return decoded
+
+    def _external(self, u: np.ndarray) -> np.ndarray:
+        un = self.input_scaler_.forward(u)
+        du = np.vstack([np.zeros((1, u.shape[1])), np.diff(u, axis=0)])
+        return np.column_stack([un, self.derivative_scaler_.forward(du)])
+
+    # --- fitting ------------------------------------------------------------------------------
+    def _population_mse(self, yn: np.ndarray, ext: np.ndarray, chromosomes: np.ndarray) -> np.ndarray:
+        decoded = [self._decode(c) for c in chromosomes]
+        stack = {k: np.array([d[k] for d in decoded]) for k in decoded[0]}
+        scale = self.output_unit_scale * (self.output_scaler_.high - self.output_scaler_.low)[0] / 2
+        return fk.population_mse(yn, ext, self.max_lag_, self.max_lag_, self._premise, self._regress, stack["centres"],
+                                 stack["counts"], stack["gains"], self._mode, stack["rb_power"], stack["direction"],
+                                 stack["out_centres"], stack["out_count"], stack["out_scale"], self.ridge, LIMIT,
+                                 scale)
+
+    def fit(self, u, y) -> FuzzyNarx:
+        """Identify from inputs ``u`` (N,) or (N, n_inputs) and output ``y`` (N,); returns self."""
+        u, y = as_inputs(u), as_output(y)
+        if len(u) != len(y):
+            raise ValueError(f"u and y must have the same length, got {len(u)} and {len(y)}")
+        self._layout(u.shape[1])
+        settings = mga.GaSettings(population=self.population, generations=self.generations, **self.ga)
+        settings.validate()
+        if len(y) < self.max_lag_ + 20:
+            raise ValueError(f"{len(y)} samples are too few for the {self.structure} structure "
+                             f"(need at least {self.max_lag_ + 20})")
+        self.n_inputs_ = u.shape[1]
+        self.input_scaler_, self.output_scaler_ = Normaliser.fit(u), Normaliser.fit(y)
+        du = np.vstack([np.zeros((1, u.shape[1])), np.diff(u, axis=0)])
+        self.derivative_scaler_ = Normaliser.fit(du)
+        yn, ext = self.output_scaler_.forward(y), self._external(u)
+        start = time.perf_counter()
+
+        def progress(generation: int, best: float) -> None:
+            if not self.quiet:
+                print(f"fuzzy-narx {self.structure}: generation {generation + 1}/{self.generations}, best fitness "
+                      f"{best:.5g} ({time.perf_counter() - start:.1f} s)", file=sys.stderr, flush=True)
+
+        def evaluate(chromosomes: np.ndarray) -> np.ndarray:
+            mse = self._population_mse(yn, ext, chromosomes)
+            with np.errstate(divide="ignore"):
+                return np.where(np.isfinite(mse) & (mse > 0), 1e4 / mse, 0.0)
+
+        best, fitness, history = mga.run(self._fields, evaluate, settings, self.seed, progress)
+        self.chromosome_, self.fitness_, self.history_ = best, fitness, history
+        self._set_model(yn, ext)
+        return self
+
+    def _set_model(self, yn: np.ndarray | None, ext: np.ndarray | None) -> None:
+        decoded = self._decode(self.chromosome_)
+        self.counts_, self.centres_, self.gains_ = decoded["counts"], decoded["centres"], decoded["gains"]
+        self._decoded = decoded
+        if yn is not None:
+            if self._mode == fk.WLS:
+                self.theta_ = fk.fit_consequents(yn, ext, self.max_lag_, self._premise, self._regress, self.centres_,
+                                                 self.counts_, self.gains_, self.ridge)
+            else:
+                self.theta_ = np.zeros((1, len(self._regress) + 1))
+
+    # --- using the model ----------------------------------------------------------------------
+    def _check_fitted(self, u) -> np.ndarray:
+        if not hasattr(self, "chromosome_"):
+            raise RuntimeError("this FuzzyNarx is not fitted yet: call fit(u, y) first")
+        u = as_inputs(u)
+        if u.shape[1] != self.n_inputs_:
+            raise ValueError(f"u has {u.shape[1]} input(s); the model was fitted with {self.n_inputs_}")
+        return u
+
+    def _run(self, ext: np.ndarray, y_init_n: np.ndarray, n: int) -> tuple[np.ndarray, int]:
+        d = self._decoded
+        out = np.empty(n)
+        diverged = fk.free_run(y_init_n, ext, self.max_lag_, n, self._premise, self._regress, self.centres_,
+                               self.counts_, self.gains_, self._mode, self.theta_, d["rb_power"], d["direction"],
+                               d["out_centres"], d["out_count"], d["out_scale"], LIMIT, out)
+        return out, diverged
+
+    def simulate(self, u, y_init) -> np.ndarray:
+        """Free-run output: ``len(u)`` samples, the first ``max_lag_`` equal to ``y_init``."""
+        u = self._check_fitted(u)
+        y_init = np.asarray(y_init, dtype=float).reshape(-1)
+        if y_init.size < self.max_lag_:
+            raise ValueError(f"y_init needs at least max_lag_ = {self.max_lag_} samples, got {y_init.size}")
+        out, diverged = self._run(self._external(u), self.output_scaler_.forward(y_init[:self.max_lag_]), len(u))
+        if diverged >= 0:
+            warnings.warn(f"the free run diverged at sample {diverged}; outputs from there on are NaN",
+                          RuntimeWarning, stacklevel=2)
+        result = self.output_scaler_.inverse(out)
+        result[:self.max_lag_] = y_init[:self.max_lag_]
+        return result
+
+    def predict(self, u, y, horizon: int = 1) -> np.ndarray:
+        """``horizon``-step-ahead prediction from measured ``y`` (the first max_lag_ + horizon - 1 are y)."""
+        u = self._check_fitted(u)
+        y = as_output(y)
+        if len(y) != len(u):
+            raise ValueError(f"u and y must have the same length, got {len(u)} and {len(y)}")
+        if isinstance(horizon, bool) or int(horizon) != horizon or horizon < 1:
+            raise ValueError(f"horizon must be a whole number >= 1, got {horizon!r}")
+        ext, yn = self._external(u), self.output_scaler_.forward(y)
+        result = y.copy()
+        lag = self.max_lag_
+        for t in range(lag + horizon - 1, len(y)):
+            start = t - horizon + 1 - lag
+            window, _ = self._run(ext[start:t + 1], yn[start:start + lag], lag + horizon)
+            result[t] = self.output_scaler_.inverse(window[-1:])[0]
+        return result
+
+    def score(self, u, y) -> float:
+        """Free-run fit [%] on (u, y)."""
+        y = as_output(y)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            return fit_percent(y[self.max_lag_:], self.simulate(u, y[:self.max_lag_])[self.max_lag_:])
+
+    def save(self, path, metadata: dict | None = None) -> None:
+        """Write the model as JSON (settings, chromosome, consequents, normalisation); never pickle."""
+        from pamarm.identification.model_file import save_model
+
+        save_model(self, path, metadata)
+
+    # --- model files --------------------------------------------------------------------------
+    def _fitted_to_json(self) -> dict:
+        return {"chromosome": self.chromosome_.tolist(), "theta": self.theta_.tolist(), "fitness": self.fitness_,
+                "history": list(self.history_), "n_inputs": self.n_inputs_,
+                "scalers": {name: [getattr(self, name).low.tolist(), getattr(self, name).high.tolist()]
+                            for name in ("input_scaler_", "output_scaler_", "derivative_scaler_")}}
+
+    def _fitted_from_json(self, fitted: dict) -> None:
+        self.n_inputs_ = int(fitted["n_inputs"])
+        self._layout(self.n_inputs_)
+        self.chromosome_ = np.array(fitted["chromosome"], dtype=np.uint8)
+        if self.chromosome_.shape != (sum(self._fields),) or np.any(self.chromosome_ > 1):
+            raise ValueError("the chromosome does not fit the structure")
+        self.theta_ = np.array(fitted["theta"], dtype=float)
+        self.fitness_, self.history_ = float(fitted["fitness"]), [float(x) for x in fitted["history"]]
+        for name, (low, high) in fitted["scalers"].items():
+            setattr(self, name, Normaliser(np.array(low), np.array(high)))
+        self._set_model(None, None)
+        n_rules = int(np.prod(self.counts_))
+        if self._mode == fk.WLS and self.theta_.shape != (n_rules, len(self._regress) + 1):
+            raise ValueError("the consequents do not fit the rule base")
+        if not np.all(np.isfinite(self.theta_)):
+            raise ValueError("non-finite consequents")
+
+
+def numpy_population_mse(model: FuzzyNarx, yn: np.ndarray, ext: np.ndarray, chromosomes: np.ndarray) -> np.ndarray:
+    """A straightforward numpy evaluation of the same fitness (the benchmark's reference).
+
+    First-order (``wls``) models only. Per chromosome: every rule's weight for every sample
+    as dense arrays (no use of the triangles' sparsity), least squares per rule, then a
+    free run in a Python loop.
+    """
+    if model._mode != fk.WLS:
+        raise ValueError("the numpy reference evaluates first-order (wls) models")
+    lag, n = model.max_lag_, len(yn)
+    ks = np.arange(lag, n)
+    scale = model.output_unit_scale * (model.output_scaler_.high - model.output_scaler_.low)[0] / 2
+    results = []
+    for chromosome in chromosomes:
+        d = model._decode(chromosome)
+        counts, grid, gains = d["counts"], d["centres"], d["gains"]
+
+        def memberships(values, i, counts=counts, grid=grid, gains=gains):
+            c = grid[i, :counts[i]]
+            x = np.clip(np.asarray(values) * gains[i], -1.0, 1.0)[..., None]
+            mu = np.zeros(x.shape[:-1] + (counts[i],))
+            for j in range(counts[i]):
+                if j > 0:
+                    rising = (x[..., 0] >= c[j - 1]) & (x[..., 0] <= c[j])
+                    mu[..., j] = np.where(rising, (x[..., 0] - c[j - 1]) / (c[j] - c[j - 1]), mu[..., j])
+                if j < counts[i] - 1:
+                    falling = (x[..., 0] >= c[j]) & (x[..., 0] <= c[j + 1])
+                    mu[..., j] = np.where(falling, (c[j + 1] - x[..., 0]) / (c[j + 1] - c[j]), mu[..., j])
+            return mu
+
+        def rule_weights(columns):
+            weights = np.ones((columns[0].shape[0], 1))
+            for i in reversed(range(len(counts))):  # the first variable varies fastest, as in the kernel
+                mu = memberships(columns[i], i)
+                weights = (weights[:, :, None] * mu[:, None, :]).reshape(weights.shape[0], -1)
+            return weights
+
+        def sources(rows, series, k):
+            return [series[k - lg] if kind == fk.OUTPUT else ext[k - lg, ch] for kind, ch, lg in rows]
+
+        weights = rule_weights([yn[ks - lg] if kind == fk.OUTPUT else ext[ks - lg, ch]
+                                for kind, ch, lg in model._premise])
+        X = np.column_stack([*(yn[ks - lg] if kind == fk.OUTPUT else ext[ks - lg, ch]
+                               for kind, ch, lg in model._regress), np.ones(len(ks))])
+        theta = np.zeros((weights.shape[1], X.shape[1]))
+        for r in range(weights.shape[1]):
+            wx = X * weights[:, r:r + 1]
+            A = wx.T @ X
+            A += model.ridge * (np.trace(A) / X.shape[1] + 1e-12) * np.eye(X.shape[1])
+            theta[r] = np.linalg.solve(A, wx.T @ yn[ks])
+        out = yn.copy()
+        for k in ks:
+            w = rule_weights([np.array([v]) for v in sources(model._premise, out, k)])[0]
+            out[k] = w @ (theta @ np.array([*sources(model._regress, out, k), 1.0]))
+        results.append(np.mean(((out - yn) * scale)[lag:] ** 2))
+    return np.array(results)
