@@ -305,7 +305,7 @@ def numpy_population_mse(model: FuzzyNarx, yn: np.ndarray, ext: np.ndarray, chro
         def memberships(values, i, counts=counts, grid=grid, gains=gains):
             c = grid[i, :counts[i]]
             x = np.clip(np.asarray(values) * gains[i], -1.0, 1.0)[..., None]
-            mu = np.zeros(x.shape[:-1] + (counts[i],))
+            mu = np.zeros((*x.shape[:-1], counts[i]))
             for j in range(counts[i]):
                 if j > 0:
                     rising = (x[..., 0] >= c[j - 1]) & (x[..., 0] <= c[j])
@@ -315,7 +315,7 @@ def numpy_population_mse(model: FuzzyNarx, yn: np.ndarray, ext: np.ndarray, chro
                     mu[..., j] = np.where(falling, (c[j + 1] - x[..., 0]) / (c[j + 1] - c[j]), mu[..., j])
             return mu
 
-        def rule_weights(columns):
+        def rule_weights(columns, counts=counts):
             weights = np.ones((columns[0].shape[0], 1))
             for i in reversed(range(len(counts))):  # the first variable varies fastest, as in the kernel
                 mu = memberships(columns[i], i)

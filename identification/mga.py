@@ -122,7 +122,7 @@ def run(fields: Sequence[int], evaluate: Callable[[np.ndarray], np.ndarray], set
             break
         if stale >= settings.extinction_after:
             stale = 0
-            keep = max(1, int(round(settings.keep_share * settings.population)))
+            keep = max(1, round(settings.keep_share * settings.population))
             fresh = rng.integers(0, 2, size=(settings.population - keep, n_bits), dtype=np.uint8)
             population = np.vstack([population[:keep], fresh])
             fitness = np.concatenate([fitness[:keep], fitness_of(fresh)])

@@ -80,7 +80,7 @@ def test_same_seed_same_model_and_file_round_trip(tmp_path):
     assert np.array_equal(loaded.simulate(u, y[:1]), a.simulate(u, y[:1]))
     text = (tmp_path / "f.json").read_text().replace('"chromosome": [', '"chromosome": [7, ', 1)
     (tmp_path / "bad.json").write_text(text)
-    with pytest.raises(ModelFileError, match="bad.json"):
+    with pytest.raises(ModelFileError, match=r"bad\.json"):
         load_model_file(tmp_path / "bad.json")
 
 
