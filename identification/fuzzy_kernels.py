@@ -21,25 +21,24 @@ OUTPUT, EXTERNAL = 0, 1
 WLS, GA = 0, 1
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _source(kind, channel, lag, k, y, ext):
     if kind == OUTPUT:
         return y[k - lag]
     return ext[k - lag, channel]
 
 
-@numba.njit(cache=True)
-def _locate(x, centres, count):
-    """Interval index j (centres[j] <= x <= centres[j+1]) and the membership of centre j."""
+@numba.njit(cache=True, inline="always")
+def _locate(x, centres, i, count):
+    """Interval index j (centres[i, j] <= x <= centres[i, j+1]) and the membership of centre j."""
     if x <= -1.0:
         return 0, 1.0
     if x >= 1.0:
         return count - 2, 0.0
     j = 0
-    while j < count - 2 and x > centres[j + 1]:
+    while j < count - 2 and x > centres[i, j + 1]:
         j += 1
-    width = centres[j + 1] - centres[j]
-    return j, (centres[j + 1] - x) / width
+    return j, (centres[i, j + 1] - x) / (centres[i, j + 1] - centres[i, j])
 
 
 @numba.njit(cache=True)
@@ -61,13 +60,14 @@ def _rule_constant(digits, counts, nv, rb_power, direction, out_centres, out_cou
     return out_scale * value
 
 
-@numba.njit(cache=True)
-def _fire(z, centres, counts, nv, index, weight, digits_all):
-    """The fired rules of premise values ``z``: rule indices, weights (summing to 1), digits."""
-    base = np.empty(nv, dtype=np.int64)
-    mu = np.empty(nv)
+@numba.njit(cache=True, inline="always")
+def _fire(z, centres, counts, nv, index, weight, digits_all, base, mu, want_digits):
+    """The fired rules of premise values ``z``: rule indices, weights (summing to 1), digits.
+
+    ``base`` (int64) and ``mu`` are scratch buffers of length ``nv``.
+    """
     for i in range(nv):
-        base[i], mu[i] = _locate(z[i], centres[i], counts[i])
+        base[i], mu[i] = _locate(z[i], centres, i, counts[i])
     n_fired = 1 << nv
     for f in range(n_fired):
         r = 0
@@ -76,7 +76,8 @@ def _fire(z, centres, counts, nv, index, weight, digits_all):
         for i in range(nv):
             upper = (f >> i) & 1
             digit = base[i] + upper
-            digits_all[f, i] = digit
+            if want_digits:
+                digits_all[f, i] = digit
             w *= (1.0 - mu[i]) if upper else mu[i]
             r += digit * stride
             stride *= counts[i]
@@ -85,14 +86,14 @@ def _fire(z, centres, counts, nv, index, weight, digits_all):
     return n_fired
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _premise(k, y, ext, premise_src, gains, nv, z):
     for i in range(nv):
         v = gains[i] * _source(premise_src[i, 0], premise_src[i, 1], premise_src[i, 2], k, y, ext)
         z[i] = min(max(v, -1.0), 1.0)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _regressors(k, y, ext, regress_src, x):
     nx = regress_src.shape[0]
     for j in range(nx):
@@ -115,10 +116,12 @@ def fit_consequents(y, ext, start, premise_src, regress_src, centres, counts, ga
     index = np.empty(1 << nv, dtype=np.int64)
     weight = np.empty(1 << nv)
     digits = np.empty((1 << nv, nv), dtype=np.int64)
+    base = np.empty(nv, dtype=np.int64)
+    mu = np.empty(nv)
     for k in range(start, y.size):
         _premise(k, y, ext, premise_src, gains, nv, z)
         _regressors(k, y, ext, regress_src, x)
-        n_fired = _fire(z, centres, counts, nv, index, weight, digits)
+        n_fired = _fire(z, centres, counts, nv, index, weight, digits, base, mu, False)
         for f in range(n_fired):
             w = weight[f]
             if w == 0.0:
@@ -158,13 +161,15 @@ def free_run(y_init, ext, start, n, premise_src, regress_src, centres, counts, g
     index = np.empty(1 << nv, dtype=np.int64)
     weight = np.empty(1 << nv)
     digits = np.empty((1 << nv, nv), dtype=np.int64)
+    base = np.empty(nv, dtype=np.int64)
+    mu = np.empty(nv)
     for k in range(start):
         out[k] = y_init[k]
     for k in range(start, n):
         _premise(k, out, ext, premise_src, gains, nv, z)
         if mode == WLS:
             _regressors(k, out, ext, regress_src, x)
-        n_fired = _fire(z, centres, counts, nv, index, weight, digits)
+        n_fired = _fire(z, centres, counts, nv, index, weight, digits, base, mu, mode == GA)
         value = 0.0
         for f in range(n_fired):
             w = weight[f]

@@ -1,7 +1,8 @@
 """The modified genetic algorithm of seed 000 (Section 2), on binary chromosomes.
 
-Each generation: evaluate; elitism keeps the best; the G-bit local search flips ``g_bits``
-bits of the best chromosome one at a time and keeps each flip that improves it; the ``D``
+Each generation: evaluate; elitism keeps the best; the G-bit local search tries the best
+chromosome with each of ``g_bits`` random bits flipped (one batch) and keeps the best
+improving flip; the ``D``
 best become parents, ``rho`` of them survive, and ``N - rho`` children come from pairs of
 parents drawn by roulette wheel on linearly scaled fitness, crossed at parameter level
 (each parameter's bits come whole from one parent) with rate ``p_c``; children mutate
@@ -105,12 +106,14 @@ def run(fields: Sequence[int], evaluate: Callable[[np.ndarray], np.ndarray], set
         order = np.argsort(-fitness, kind="stable")
         population, fitness = population[order], fitness[order]
         best, best_fitness = population[0].copy(), fitness[0]
-        for bit in rng.choice(n_bits, size=min(settings.g_bits, n_bits), replace=False):  # G-bit local search
-            trial = best.copy()
-            trial[bit] ^= 1
-            value = fitness_of(trial[None])[0]
-            if value > best_fitness:
-                best, best_fitness = trial, value
+        # G-bit local search: the best chromosome with each of G random bits flipped, evaluated as one
+        # batch (in parallel); the best improving flip is kept.
+        bits = rng.choice(n_bits, size=min(settings.g_bits, n_bits), replace=False)
+        trials = np.repeat(best[None], len(bits), axis=0)
+        trials[np.arange(len(bits)), bits] ^= 1
+        values = fitness_of(trials)
+        if values.max() > best_fitness:
+            best, best_fitness = trials[int(np.argmax(values))].copy(), float(values.max())
         population[0], fitness[0] = best, best_fitness
         improved = not history or champion[1] > history[-1]
         history.append(champion[1])  # never falls: the best always survives (elitism)

@@ -117,11 +117,18 @@ def _identify_run(args: argparse.Namespace) -> int:
     inputs = [c.strip() for c in args.inputs.split(",") if c.strip()]
     nb = _orders(args.nb, "--nb")
     nk = _orders(args.nk, "--nk")
-    model = identify.identify(args.train, inputs, args.output, model=args.model, na=args.na, nb=nb, nk=nk,
-                              neurons=args.neurons, nonlinearity=args.nonlinearity, focus=args.focus,
-                              max_iter=args.max_iter, seed=args.seed)
-    print(f"{args.model} {args.output} <- {','.join(inputs)}: na={args.na} nb={args.nb} nk={args.nk} "
-          f"neurons={args.neurons} {args.nonlinearity}, {args.focus} focus, {len(model.history_)} iterations")
+    if args.model == "fuzzy-narx":
+        model = identify.identify(args.train, inputs, args.output, model=args.model, structure=args.structure,
+                                  consequents=args.consequents, nk=nk, population=args.population,
+                                  generations=args.generations, seed=args.seed, quiet=args.quiet)
+        print(f"{args.model} {args.output} <- {','.join(inputs)}: {args.structure}, {args.consequents} consequents, "
+              f"MFs {model.counts_.tolist()}, {len(model.history_)} generations, training fitness {model.fitness_:.5g}")
+    else:
+        model = identify.identify(args.train, inputs, args.output, model=args.model, na=args.na, nb=nb, nk=nk,
+                                  neurons=args.neurons, nonlinearity=args.nonlinearity, focus=args.focus,
+                                  max_iter=args.max_iter, seed=args.seed)
+        print(f"{args.model} {args.output} <- {','.join(inputs)}: na={args.na} nb={args.nb} nk={args.nk} "
+              f"neurons={args.neurons} {args.nonlinearity}, {args.focus} focus, {len(model.history_)} iterations")
     train = trace.read(args.train)
     print(f"  training   {Path(args.train).name:<24} {identify.evaluate(model, train, inputs, args.output).table_row()}")
     target = trace.read(args.validate) if args.validate else train
@@ -136,6 +143,11 @@ def _identify_run(args: argparse.Namespace) -> int:
         identify.plot(evaluation, args.plot, f"{args.output} from {','.join(inputs)}: {args.model}, "
                                              f"{Path(args.validate or args.train).name}")
         print(f"  plot saved to {args.plot}")
+        if args.model == "fuzzy-narx":
+            history_plot = Path(args.plot).with_name(Path(args.plot).stem + "_fitness.png")
+            identify.plot_fitness({f"{args.output} {args.structure}": model.history_}, history_plot,
+                                  f"fitness convergence, {args.output} from {','.join(inputs)}")
+            print(f"  fitness history saved to {history_plot}")
     return 0
 
 
@@ -209,7 +221,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     ident = sub.add_parser("identify", help="fit a NARX model to a trace and score its free run")
     ident.add_argument("train", help="training trace (.mcap)")
-    ident.add_argument("--model", default="mlp-narx", help="model kind: mlp-narx")
+    ident.add_argument("--model", default="mlp-narx", help="model kind: mlp-narx or fuzzy-narx")
     ident.add_argument("--inputs", default="u1", help="comma-separated input columns (default u1)")
     ident.add_argument("--output", default="q1", help="output column (default q1)")
     ident.add_argument("--na", type=int, default=2, help="past outputs")
@@ -220,6 +232,11 @@ def build_parser() -> argparse.ArgumentParser:
     ident.add_argument("--focus", default="prediction", choices=("prediction", "simulation"))
     ident.add_argument("--max-iter", type=int, default=20, help="Levenberg-Marquardt iterations per stage")
     ident.add_argument("--seed", type=int, default=0)
+    ident.add_argument("--structure", default="narx11", choices=("uudot", "narx11", "narx22"), help="fuzzy-narx")
+    ident.add_argument("--consequents", default="wls", choices=("wls", "ga"), help="fuzzy-narx: first order or pure GA")
+    ident.add_argument("--population", type=int, default=40, help="fuzzy-narx: GA population N")
+    ident.add_argument("--generations", type=int, default=150, help="fuzzy-narx: GA generation limit")
+    ident.add_argument("-q", "--quiet", action="store_true", help="no progress line per generation")
     ident.add_argument("--validate", help="validation trace: scores are given on it")
     ident.add_argument("--save", help="write the model (JSON)")
     ident.add_argument("--plot", help="write a PNG of measured vs simulated output and the error")

@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from pamarm import trace as trace_io
-from pamarm.identification import MlpNarx, error_band, fit_percent, fitness, rmse
+from pamarm.identification import FuzzyNarx, MlpNarx, error_band, fit_percent, fitness, rmse
 
 _DISPLAY = {"rad": (180.0 / math.pi, "deg"), "rad/s": (180.0 / math.pi, "deg/s"), "Pa": (1e-3, "kPa")}
 
@@ -70,14 +70,23 @@ def evaluate(model, trace: trace_io.Trace, inputs: Sequence[str], output: str) -
                       fitness(measured, predicted), rmse(measured, predicted), error_band(measured, predicted))
 
 
+MODELS = ("mlp-narx", "fuzzy-narx")
+
+
 def identify(train: str | os.PathLike, inputs: Sequence[str], output: str, model: str = "mlp-narx",
-             **settings) -> MlpNarx:
-    """Fit a model of ``output`` from ``inputs`` on the trace ``train``."""
+             **settings):
+    """Fit a model of ``output`` from ``inputs`` on the trace ``train`` (``MlpNarx`` or ``FuzzyNarx`` settings).
+
+    A fuzzy model's fitness (1e4 / MSE) is computed in the output's display unit.
+    """
+    if model not in MODELS:
+        raise ValueError(f"unknown model {model!r}; choose one of {', '.join(MODELS)}")
     data = trace_io.read(train)
-    if model != "mlp-narx":
-        raise ValueError(f"unknown model {model!r}; choose mlp-narx")
     u = columns(data, inputs, "input")
     y = columns(data, [output], "output")[:, 0]
+    if model == "fuzzy-narx":
+        scale, _ = display_scale(data.units.get(output, ""))
+        return FuzzyNarx(output_unit_scale=scale, **settings).fit(u, y)
     return MlpNarx(**settings).fit(u, y)
 
 
@@ -98,6 +107,27 @@ def plot(evaluation: Evaluation, path: str | os.PathLike, title: str) -> Path:
     bottom.plot(evaluation.t, evaluation.measured - evaluation.simulated, color="tab:red", lw=0.8)
     bottom.set_ylabel(f"error [{evaluation.unit}]")
     bottom.set_xlabel("time [s]")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return Path(path)
+
+
+def plot_fitness(histories: dict[str, Sequence[float]], path: str | os.PathLike, title: str) -> Path:
+    """Best fitness per generation of GA runs, as the seed's Figs. 11 and 13."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from matplotlib import pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    for label, history in histories.items():
+        ax.plot(np.arange(1, len(history) + 1), history, lw=1.5, label=label)
+    ax.set_xlabel("generation")
+    ax.set_ylabel("best fitness 1e4 / MSE")
+    ax.set_yscale("log")
+    ax.set_title(title)
+    ax.legend()
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

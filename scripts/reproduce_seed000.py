@@ -1,0 +1,170 @@
+"""Reproduce seed 000's MISO NARX fuzzy identification on the simulated anh arm.
+
+    python scripts/reproduce_seed000.py [--out docs/figures] [--report REPRODUCTION.md] [--quick]
+
+The ``seed000`` preset (PRBS on both joints, 4.3-5.7 V and 4.5-5.5 V, 0.025-0.2 Hz, 80 s)
+on the anh arm; training on 40-80 s, validation on 0-40 s as in the paper. Forward models
+(both voltages -> each joint's angle) and inverse models (both angles -> each joint's
+voltage), structures UUdot, NARX11 and NARX22, the modified GA with population 40 for
+150 generations (forward) and 100 (inverse). Fitness 1e4 / MSE (Eq. 8) of the free run on
+the training half, in degrees (forward) and volts (inverse); validation error band
+max |error| of the free run on 0-40 s. Writes the seed-000 section of REPRODUCTION.md and
+the convergence and validation figures (the paper's Figs. 11-14).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import re
+import sys
+import tempfile
+import time
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+from pamarm import trace
+from pamarm.identification import FuzzyNarx, error_band, fitness
+from pamarm.simulate import simulate
+
+STRUCTURES = ("uudot", "narx11", "narx22")
+# (direction, structure) -> (joint 1, joint 2) fitness, and validation band [deg or V] as the paper states it
+PAPER_FITNESS = {
+    ("forward", "uudot"): (1050, 1250), ("forward", "narx11"): (2350, 12600), ("forward", "narx22"): (9350, 10400),
+    ("inverse", "uudot"): (5250, 7480), ("inverse", "narx11"): (485000, 676000),
+    ("inverse", "narx22"): (235000, 98400),
+}
+PAPER_BAND = {
+    ("forward", "uudot"): ("> 10", "> 10"), ("forward", "narx11"): ("< 5", "< 1"), ("forward", "narx22"): ("< 3", "< 2.5"),
+    ("inverse", "uudot"): ("> 1", "> 0.5"), ("inverse", "narx11"): ("< 0.1", "< 0.05"),
+    ("inverse", "narx22"): ("< 0.15", "< 0.3"),
+}
+BEGIN, END = "<!-- seed000:begin -->", "<!-- seed000:end -->"
+
+
+def run(data: trace.Trace, generations: dict[str, int], quiet: bool) -> list[dict]:
+    half = len(data) // 2
+    rows = []
+    for direction in ("forward", "inverse"):
+        inputs = ["u1", "u2"] if direction == "forward" else ["q1", "q2"]
+        for structure in STRUCTURES:
+            for joint in (1, 2):
+                output = f"q{joint}" if direction == "forward" else f"u{joint}"
+                scale = 180 / math.pi if direction == "forward" else 1.0
+                u, y = data.to_array(inputs), data[output]
+                start = time.perf_counter()
+                model = FuzzyNarx(structure=structure, population=40, generations=generations[direction], seed=joint,
+                                  output_unit_scale=scale).fit(u[half:], y[half:])
+                seconds = time.perf_counter() - start
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore", RuntimeWarning)
+                    validation = model.simulate(u[:half], y[:model.max_lag_])
+                lag = model.max_lag_
+                rows.append({"direction": direction, "structure": structure, "joint": joint, "output": output,
+                             "fitness": model.fitness_, "history": model.history_,
+                             "validation_fitness": fitness(y[lag:half] * scale, validation[lag:] * scale),
+                             "band": error_band(y[lag:half] * scale, validation[lag:] * scale),
+                             "validation": validation * scale, "measured": y[:half] * scale, "seconds": seconds,
+                             "mfs": model.counts_.tolist()})
+                if not quiet:
+                    print(f"{direction} {structure} joint {joint}: fitness {model.fitness_:.5g}, validation band "
+                          f"+-{rows[-1]['band']:.3g}, {seconds:.1f} s", file=sys.stderr, flush=True)
+    return rows
+
+
+def figures(rows: list[dict], t: np.ndarray, out: Path) -> list[Path]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from matplotlib import pyplot as plt
+
+    paths = []
+    for direction in ("forward", "inverse"):
+        fig, ax = plt.subplots(figsize=(8, 4.5))
+        for row in (r for r in rows if r["direction"] == direction):
+            ax.plot(np.arange(1, len(row["history"]) + 1), row["history"], lw=1.4,
+                    label=f"{row['structure']} joint {row['joint']}")
+        ax.set_yscale("log")
+        ax.set_xlabel("generation")
+        ax.set_ylabel("best fitness 1e4 / MSE")
+        ax.set_title(f"{direction} MISO fuzzy models: fitness convergence (cf. seed Fig. {11 if direction == 'forward' else 13})")
+        ax.legend(fontsize=8, ncol=2)
+        fig.tight_layout()
+        path = out / f"seed000_{direction}_fitness.png"
+        fig.savefig(path, dpi=100)
+        plt.close(fig)
+        paths.append(path)
+        fig, axes = plt.subplots(2, 1, figsize=(10, 6), sharex=True)
+        unit = "deg" if direction == "forward" else "V"
+        for joint, ax in zip((1, 2), axes, strict=True):
+            chosen = [r for r in rows if r["direction"] == direction and r["joint"] == joint]
+            ax.plot(t, chosen[0]["measured"], color="black", lw=1.2, label="measured (simulated anh arm)")
+            for row in chosen:
+                ax.plot(t, row["validation"], lw=0.9, label=f"{row['structure']} (band +-{row['band']:.2g} {unit})")
+            ax.set_ylabel(f"{chosen[0]['output']} [{unit}]")
+            ax.legend(fontsize=7, loc="upper right")
+        axes[-1].set_xlabel("time [s] (validation: 0-40 s)")
+        axes[0].set_title(f"{direction} MISO fuzzy models on the validation half (cf. seed Fig. "
+                          f"{12 if direction == 'forward' else 14})")
+        fig.tight_layout()
+        path = out / f"seed000_{direction}_validation.png"
+        fig.savefig(path, dpi=100)
+        plt.close(fig)
+        paths.append(path)
+    return paths
+
+
+def report(rows: list[dict], paths: list[Path], seconds: float, report_dir: Path) -> str:
+    lines = [BEGIN, "## Seed 000: MISO NARX fuzzy models tuned by the modified GA", "",
+             f"Command: `python scripts/reproduce_seed000.py` ({len(rows)} GA runs, {seconds:.0f} s on this 2-core "
+             "machine). The `seed000` preset on the anh arm, 80 s at 10 ms; training on 40-80 s, validation on 0-40 s. "
+             "Population 40; 150 generations forward, 100 inverse; first-order (WLS) consequents for NARX11 and "
+             "NARX22, zero-order for UUdot. Fitness = 1e4 / MSE of the free run on the training half, in deg "
+             "(forward) or V (inverse); band = max |error| of the free run on the validation half.", "",
+             "| model | structure | paper fitness j1 / j2 | pamarm fitness j1 / j2 | paper validation band j1 / j2 "
+             "| pamarm validation band j1 / j2 | MFs j1 / j2 |", "|---|---|---:|---:|---:|---:|---|"]
+    for direction in ("forward", "inverse"):
+        unit = "deg" if direction == "forward" else "V"
+        for structure in STRUCTURES:
+            j1, j2 = (next(r for r in rows if (r["direction"], r["structure"], r["joint"]) == (direction, structure, j))
+                      for j in (1, 2))
+            paper_f, paper_b = PAPER_FITNESS[direction, structure], PAPER_BAND[direction, structure]
+            lines.append(f"| {direction} | {structure} | {paper_f[0]:,} / {paper_f[1]:,} | {j1['fitness']:,.0f} / "
+                         f"{j2['fitness']:,.0f} | {paper_b[0]} / {paper_b[1]} {unit} | +-{j1['band']:.3g} / "
+                         f"+-{j2['band']:.3g} {unit} | {j1['mfs']} / {j2['mfs']} |")
+    lines += ["", *[f"![{p.stem}]({Path(os.path.relpath(p.resolve(), report_dir)).as_posix()})" for p in paths],
+              "", END]
+    return "\n".join(lines)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--out", default="docs/figures")
+    parser.add_argument("--report", default="REPRODUCTION.md")
+    parser.add_argument("--quick", action="store_true", help="few generations (a smoke run)")
+    parser.add_argument("-q", "--quiet", action="store_true")
+    args = parser.parse_args()
+    out, report_path = Path(args.out), Path(args.report)
+    out.mkdir(parents=True, exist_ok=True)
+    start = time.perf_counter()
+    with tempfile.TemporaryDirectory() as tmp:
+        data = trace.read(simulate(Path(tmp) / "seed000.mcap", "anh", "seed000", seed=1))
+    generations = {"forward": 4, "inverse": 3} if args.quick else {"forward": 150, "inverse": 100}
+    rows = run(data, generations, args.quiet)
+    half = len(data) // 2
+    paths = figures(rows, data.t[:half], out)
+    section = report(rows, paths, time.perf_counter() - start, report_path.resolve().parent)
+    text = report_path.read_text() if report_path.exists() else "# Reproductions of the seed papers\n\n"
+    if BEGIN in text:
+        text = re.sub(re.escape(BEGIN) + ".*?" + re.escape(END), lambda _: section, text, flags=re.S)
+    else:
+        text = text.rstrip("\n") + "\n\n" + section + "\n"
+    report_path.write_text(text)
+    print(f"wrote {report_path} and {len(paths)} figures in {out}")
+
+
+if __name__ == "__main__":
+    main()
