@@ -52,3 +52,15 @@ def test_playback_benchmark_script_runs():
     out = subprocess.run([sys.executable, str(root / "scripts" / "bench_playback.py"), "--samples", "3000"],
                          capture_output=True, text=True, check=True).stdout
     assert "3,000-sample trace to .rrd" in out
+
+
+def test_fuzzy_benchmark_and_seed000_reproduction_run(tmp_path):
+    root = Path(__file__).resolve().parents[1]
+    out = subprocess.run([sys.executable, str(root / "scripts" / "bench_fuzzy.py"), "--quick"],
+                         capture_output=True, text=True, check=True).stdout
+    assert "compiled and numpy fitness agree | True" in out
+    report = tmp_path / "REPRODUCTION.md"
+    subprocess.run([sys.executable, str(root / "scripts" / "reproduce_seed000.py"), "--quick", "-q",
+                    "--out", str(tmp_path / "figures"), "--report", str(report)], check=True, capture_output=True)
+    text = report.read_text()
+    assert "| forward | narx11 | 2,350 / 12,600 |" in text and text.count("![seed000_") == 4

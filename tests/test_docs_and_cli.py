@@ -68,3 +68,16 @@ def test_identify_fits_validates_saves_and_plots(tmp_path, capsys):
     assert "has no input column(s) u7; its columns: u1, u2" in capsys.readouterr().err
     assert main(["identify", str(train), "--model", "gpt"]) == 2
     assert "unknown model 'gpt'" in capsys.readouterr().err
+
+
+def test_identify_fuzzy_narx_with_progress_and_fitness_plot(tmp_path, capsys):
+    from pamarm.identification import load_model_file
+    from pamarm.simulate import simulate
+
+    train = simulate(tmp_path / "anh.mcap", "anh", "seed000", samples=1500, seed=1)
+    assert main(["identify", str(train), "--model", "fuzzy-narx", "--inputs", "u1,u2", "--output", "q2",
+                 "--structure", "narx22", "--population", "10", "--generations", "4", "--save",
+                 str(tmp_path / "f.json"), "--plot", str(tmp_path / "f.png")]) == 0
+    captured = capsys.readouterr()
+    assert "generation 4/4, best fitness" in captured.err and "narx22, wls consequents" in captured.out
+    assert (tmp_path / "f_fitness.png").exists() and load_model_file(tmp_path / "f.json").structure == "narx22"
