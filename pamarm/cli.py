@@ -163,6 +163,13 @@ def _play(args: argparse.Namespace) -> int:
     return 0
 
 
+def _demo(args: argparse.Namespace) -> int:
+    from pamarm.demo import run_demo
+
+    run_demo(args.out, quiet=args.quiet)
+    return 0
+
+
 def _orders(text: str, flag: str) -> int | list[int]:
     try:
         values = [int(v) for v in str(text).split(",")]
@@ -251,6 +258,11 @@ def build_parser() -> argparse.ArgumentParser:
     sink.add_argument("--connect", metavar="ADDR", help="send to a running viewer (rerun+http://host:port/proxy)")
     play.add_argument("--recover", action="store_true", help="replay what an interrupted trace holds")
     play.set_defaults(run=_play)
+
+    demo = sub.add_parser("demo", help="the main job: seed 001 data, MLP-NARX and fuzzy-NARX models, plots, recording")
+    demo.add_argument("--out", default="pamarm-demo", help="output folder (default ./pamarm-demo/)")
+    demo.add_argument("-q", "--quiet", action="store_true", help="no progress lines")
+    demo.set_defaults(run=_demo)
     return parser
 
 
