@@ -142,3 +142,180 @@ def simulate_benchmark(samples: int = 280_000, episodes: int = 8, episode_sample
     return {"samples": samples, "in_process_rtf": in_process, "end_to_end_rtf": end_to_end,
             "episodes": episodes, "episode_samples": episode_samples, "workers_1_s": times[1], "workers_2_s": times[2],
             "workers_speedup": times[1] / times[2], "read_1m_s": read_best * 1_000_000 / read_samples}
+
+
+def env_benchmark(steps: int = 20_000, repeats: int = 5) -> dict:
+    """Env steps per second of ``pamarm/PamArm-v0`` (festo, track) and gymnasium's ``Reacher-v5``, interleaved."""
+    import gymnasium as gym
+
+    def rate(env, n):
+        env.reset(seed=0)
+        env.action_space.seed(0)
+        actions = [env.action_space.sample() for _ in range(n)]
+        start = time.perf_counter()
+        for action in actions:
+            _, _, terminated, truncated, _ = env.step(action)
+            if terminated or truncated:
+                env.reset()
+        return n / (time.perf_counter() - start)
+
+    def physics(env, n):
+        base = env.unwrapped
+        base.reset(seed=0)
+        start = time.perf_counter()
+        for _ in range(n):
+            mujoco.mj_step(base.model, base.data, nstep=base.substeps)
+        return n / (time.perf_counter() - start)
+
+    pam, reacher = gym.make("pamarm/PamArm-v0"), gym.make("Reacher-v5")
+    best = {"pamarm": 0.0, "reacher": 0.0, "physics": 0.0}
+    for _ in range(repeats):
+        best["pamarm"] = max(best["pamarm"], rate(pam, steps))
+        best["reacher"] = max(best["reacher"], rate(reacher, steps))
+        best["physics"] = max(best["physics"], physics(pam, steps))
+    pam.close()
+    reacher.close()
+    overhead = (1 / best["pamarm"] - 1 / best["physics"]) / (1 / best["physics"])
+    return {"pamarm_steps_per_s": best["pamarm"], "reacher_steps_per_s": best["reacher"],
+            "physics_steps_per_s": best["physics"], "ratio": best["pamarm"] / best["reacher"], "overhead": overhead}
+
+
+def playback_benchmark(samples: int = 1_000_000, workdir: str | None = None) -> dict:
+    """Seconds to turn a ``samples``-long festo trace into a ``.rrd`` (the trace is made first, not timed)."""
+    import tempfile
+    from pathlib import Path
+
+    from pamarm.playback import play
+    from pamarm.simulate import simulate
+
+    with tempfile.TemporaryDirectory(dir=workdir) as tmp:
+        path = simulate(Path(tmp) / "long.mcap", "festo", "aprbs", samples=samples, seed=1)
+        start = time.perf_counter()
+        out = play(path, save=Path(tmp) / "long.rrd")
+        seconds = time.perf_counter() - start
+        size = os.path.getsize(out)
+    return {"samples": samples, "seconds": seconds, "rrd_bytes": size}
+
+
+def fuzzy_benchmark(samples: int = 28_000, generations: int = 150, reference_chromosomes: int = 2) -> dict:
+    """A 40 x ``generations`` fuzzy-NARX GA run, and compiled vs numpy fitness per chromosome."""
+    import math
+    import tempfile
+    from pathlib import Path
+
+    from pamarm import trace
+    from pamarm.identification import FuzzyNarx
+    from pamarm.identification.fuzzy_narx import numpy_population_mse
+    from pamarm.simulate import simulate
+
+    with tempfile.TemporaryDirectory() as tmp:
+        data = trace.read(simulate(Path(tmp) / "anh.mcap", "anh", "seed000", samples=samples, seed=1))
+    u, y = data.to_array(["u1", "u2"]), data["q1"]
+    FuzzyNarx(population=4, generations=1).fit(u[:500], y[:500])  # compile (or load the cache) before timing
+    start = time.perf_counter()
+    model = FuzzyNarx(structure="narx11", population=40, generations=generations,
+                      output_unit_scale=180 / math.pi).fit(u, y)
+    ga_seconds = time.perf_counter() - start
+    yn, ext = model.output_scaler_.forward(y), model._external(u)
+    chromosomes = np.random.default_rng(0).integers(0, 2, size=(40, sum(model._fields)), dtype=np.uint8)
+    best = float("inf")
+    for _ in range(3):
+        t0 = time.perf_counter()
+        compiled = model._population_mse(yn, ext, chromosomes)
+        best = min(best, time.perf_counter() - t0)
+    t0 = time.perf_counter()
+    reference = numpy_population_mse(model, yn, ext, chromosomes[:reference_chromosomes])
+    per_numpy = (time.perf_counter() - t0) / reference_chromosomes
+    per_compiled = best / len(chromosomes)
+    return {"samples": samples, "generations_run": len(model.history_), "ga_seconds": ga_seconds,
+            "compiled_ms": 1e3 * per_compiled, "numpy_ms": 1e3 * per_numpy, "ratio": per_numpy / per_compiled,
+            "agree": bool(np.allclose(compiled[:reference_chromosomes], reference, rtol=1e-8))}
+
+
+def identification_benchmark(quick: bool = False, repeats: int = 3) -> dict:
+    """MLP-NARX against scikit-learn's MLPRegressor and SysIdentPy's NARXNN on the seed 001 traces.
+
+    A comparison whose package is missing is reported as ``skipped``.
+    """
+    import tempfile
+    from pathlib import Path
+
+    from pamarm import identification_compare as compare
+    from pamarm import trace
+    from pamarm.simulate import simulate
+
+    with tempfile.TemporaryDirectory() as tmp:
+        n_train, n_test = (3000, 1500) if quick else (None, None)
+        train = trace.read(simulate(Path(tmp) / "train.mcap", "festo", "seed001-train", seed=1, samples=n_train))
+        test = trace.read(simulate(Path(tmp) / "test.mcap", "festo", "seed001-test", seed=2, samples=n_test))
+    data = (train["u1"], train["q1"], test["u1"], test["q1"])
+    return compare.compare(data, repeats=1 if quick else repeats)
+
+
+def run_all(quick: bool = False, progress=None) -> dict:
+    """Every benchmark of the project, in one run (``quick``: smaller sizes, same measures)."""
+    def step(name):
+        if progress is not None:
+            progress(name)
+
+    results = {"machine": machine(), "quick": quick}
+    step("physics: PAM callbacks vs actuation disabled")
+    results["physics"] = physics_benchmark(steps=20_000 if quick else 100_000, repeats=3 if quick else 15)
+    step("environment vs Reacher-v5")
+    results["env"] = env_benchmark(steps=3_000 if quick else 20_000, repeats=2 if quick else 5)
+    step("trace generation and reading")
+    results["simulate"] = (simulate_benchmark(samples=28_000, episodes=4, episode_samples=14_000, repeats=1,
+                                              read_samples=200_000) if quick else simulate_benchmark())
+    step("identification: MLP-NARX vs scikit-learn and SysIdentPy")
+    results["identification"] = identification_benchmark(quick=quick)
+    step("fuzzy-NARX GA: compiled vs numpy fitness")
+    results["fuzzy"] = fuzzy_benchmark(5_000, 30, 1) if quick else fuzzy_benchmark()
+    step("playback to .rrd")
+    results["playback"] = playback_benchmark(100_000 if quick else 1_000_000)
+    return results
+
+
+def summary_table(results: dict) -> str:
+    """One Markdown table: each measure, its anchor measured in the same run, the ratio, the target."""
+    p = {row["runner"]: row for row in results["physics"]}
+    e, s, f, b = results["env"], results["simulate"], results["fuzzy"], results["playback"]
+    ident = results["identification"]
+    ours = ident["pamarm MlpNarx, simulation focus (LM, analytic Jacobian)"]
+    rows = [
+        ("PAM callbacks vs actuation disabled, Python loop", f"{p['python loop (mj_step per step)']['ratio']:.2f}",
+         ">= 0.8"),
+        ("PAM callbacks vs actuation disabled, rollout 1 thread", f"{p['mujoco.rollout, 1 thread']['ratio']:.2f}",
+         ">= 0.8"),
+        ("PAM callbacks vs actuation disabled, rollout 2 threads", f"{p['mujoco.rollout, 2 threads']['ratio']:.2f}",
+         ">= 0.8"),
+        ("env steps/s vs Reacher-v5", f"{e['ratio']:.2f} ({e['pamarm_steps_per_s']:,.0f} vs "
+                                     f"{e['reacher_steps_per_s']:,.0f} steps/s)", ">= 1.0"),
+        ("env overhead over its physics", f"{100 * e['overhead']:.0f} %", "<= 25 %"),
+        (f"simulate real-time factor, in-process ({s['samples']:,} samples)", f"{s['in_process_rtf']:.0f}x",
+         ">= 300x"),
+        ("simulate real-time factor, end to end (process start included)", f"{s['end_to_end_rtf']:.0f}x", ">= 100x"),
+        (f"simulate, 2 workers vs 1 ({s['episodes']} episodes)", f"{s['workers_speedup']:.2f}x", ">= 1.7x"),
+        ("read 1,000,000 samples", f"{s['read_1m_s']:.3f} s", "< 0.5 s"),
+        ("MLP-NARX free-run fit on test", f"{ours['fit']:.2f} %", "above both anchors"),
+    ]
+    for name, label in (("scikit-learn MLPRegressor((10,)), series-parallel, free run by hand", "scikit-learn"),
+                        ("SysIdentPy NARXNN (10 sigmoid units + linear, Adam, 20 epochs)", "SysIdentPy NARXNN")):
+        row = ident[name]
+        if "skipped" in row:
+            rows.append((f"MLP-NARX vs {label}", f"skipped ({row['skipped']} not installed)", ""))
+        else:
+            target = "<= 1 (time)" if label == "scikit-learn" else ">= 10x faster"
+            rows.append((f"MLP-NARX fit time vs {label} (their fit {row['fit']:.1f} %)",
+                         f"{row['seconds'] / ours['seconds']:.2f}x faster ({ours['seconds']:.2f} s vs "
+                         f"{row['seconds']:.2f} s)", target))
+    rows += [
+        ("fuzzy-NARX fitness, compiled vs numpy (per chromosome)", f"{f['ratio']:.0f}x faster "
+                                                                   f"({f['compiled_ms']:.1f} vs {f['numpy_ms']:.0f} ms)",
+         ""),
+        (f"fuzzy-NARX GA run, 40 x {f['generations_run']} generations, {f['samples']:,} samples",
+         f"{f['ga_seconds']:.1f} s", "<= 10 s (28,000 samples, 40 x 150)"),
+        (f"playback, {b['samples']:,} samples to .rrd", f"{b['seconds']:.2f} s", "<= 20 s (1,000,000)"),
+    ]
+    lines = ["| measure | this run | target |", "|---|---|---|"]
+    lines += [f"| {a} | {v} | {t} |" for a, v, t in rows]
+    return "\n".join(lines)

@@ -170,6 +170,40 @@ def _demo(args: argparse.Namespace) -> int:
     return 0
 
 
+def _bench(args: argparse.Namespace) -> int:
+    import json
+    import re
+
+    from pamarm.benchmarks import run_all, summary_table
+
+    def progress(name: str) -> None:
+        if not args.quiet:
+            print(f"pamarm bench: {name} ...", file=sys.stderr, flush=True)
+
+    results = run_all(quick=args.quick, progress=progress)
+    if args.json:
+        print(json.dumps(results, indent=2, default=float))
+    else:
+        print(f"machine: {results['machine']}{' (quick run)' if args.quick else ''}")
+        print(summary_table(results))
+    if args.markdown:
+        begin, end = "<!-- pamarm bench:begin -->", "<!-- pamarm bench:end -->"
+        section = "\n".join([begin, "## Summary (`pamarm bench`)", "",
+                              f"Command: `pamarm bench{' --quick' if args.quick else ''} --markdown "
+                              f"{Path(args.markdown).name}`, on {results['machine']}. Every ratio's anchor was "
+                              "measured in the same run.", "", summary_table(results), "", end])
+        path = Path(args.markdown)
+        text = path.read_text() if path.exists() else "# Benchmarks\n"
+        if begin in text:
+            text = re.sub(re.escape(begin) + ".*?" + re.escape(end), lambda _: section, text, flags=re.S)
+        else:
+            head, _, rest = text.partition("\n")
+            text = f"{head}\n\n{section}\n{rest}"
+        path.write_text(text)
+        print(f"wrote the summary into {path}", file=sys.stderr)
+    return 0
+
+
 def _orders(text: str, flag: str) -> int | list[int]:
     try:
         values = [int(v) for v in str(text).split(",")]
@@ -263,6 +297,13 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument("--out", default="pamarm-demo", help="output folder (default ./pamarm-demo/)")
     demo.add_argument("-q", "--quiet", action="store_true", help="no progress lines")
     demo.set_defaults(run=_demo)
+
+    bench = sub.add_parser("bench", help="run every benchmark; one table of ratios against anchors of the same run")
+    bench.add_argument("--quick", action="store_true", help="a short run (smaller sizes)")
+    bench.add_argument("--json", action="store_true", help="print JSON for machines")
+    bench.add_argument("--markdown", metavar="FILE", help="write the summary table into FILE (e.g. BENCHMARKS.md)")
+    bench.add_argument("-q", "--quiet", action="store_true", help="no progress lines")
+    bench.set_defaults(run=_bench)
     return parser
 
 

@@ -64,3 +64,13 @@ def test_fuzzy_benchmark_and_seed000_reproduction_run(tmp_path):
                     "--out", str(tmp_path / "figures"), "--report", str(report)], check=True, capture_output=True)
     text = report.read_text()
     assert "| forward | narx11 | 2,350 / 12,600 |" in text and text.count("![seed000_") == 4
+
+
+def test_pamarm_bench_quick_json_has_every_measure():
+    import json
+
+    out = subprocess.run([sys.executable, "-m", "pamarm", "bench", "--quick", "--json", "-q"],
+                         capture_output=True, text=True, check=True).stdout
+    results = json.loads(out)
+    assert {"physics", "env", "simulate", "identification", "fuzzy", "playback"} <= set(results)
+    assert results["env"]["ratio"] > 0 and results["fuzzy"]["agree"] is True
