@@ -36,7 +36,7 @@ import numpy as np
 
 from pamarm.identification import fuzzy_kernels as fk
 from pamarm.identification import mga
-from pamarm.identification.metrics import fit_percent
+from pamarm.identification.base import NarxEstimator
 from pamarm.identification.narx import Normaliser, as_inputs, as_output
 
 STRUCTURES = ("uudot", "narx11", "narx22")
@@ -60,7 +60,7 @@ def centres(count: int, power: float) -> np.ndarray:
     return np.sign(even) * np.abs(even) ** power
 
 
-class FuzzyNarx:
+class FuzzyNarx(NarxEstimator):
     """MISO NARX fuzzy model identified by the modified GA.
 
     Args:
@@ -78,6 +78,8 @@ class FuzzyNarx:
     falling), ``fitness_``, ``max_lag_``, ``n_inputs_``, ``theta_`` (per-rule consequents),
     ``input_scaler_``, ``output_scaler_``, ``counts_`` and ``centres_`` (the MFs).
     """
+
+    _fitted_attribute = "chromosome_"
 
     def __init__(self, structure: str = "narx11", consequents: str = "wls", nk: int = 1, population: int = 40,
                  generations: int = 150, seed: int = 0, output_unit_scale: float = 1.0, ridge: float = 1e-6,
@@ -200,14 +202,6 @@ class FuzzyNarx:
                 self.theta_ = np.zeros((1, len(self._regress) + 1))
 
     # --- using the model ----------------------------------------------------------------------
-    def _check_fitted(self, u) -> np.ndarray:
-        if not hasattr(self, "chromosome_"):
-            raise RuntimeError("this FuzzyNarx is not fitted yet: call fit(u, y) first")
-        u = as_inputs(u)
-        if u.shape[1] != self.n_inputs_:
-            raise ValueError(f"u has {u.shape[1]} input(s); the model was fitted with {self.n_inputs_}")
-        return u
-
     def _run(self, ext: np.ndarray, y_init_n: np.ndarray, n: int) -> tuple[np.ndarray, int]:
         d = self._decoded
         out = np.empty(n)
@@ -219,9 +213,7 @@ class FuzzyNarx:
     def simulate(self, u, y_init) -> np.ndarray:
         """Free-run output: ``len(u)`` samples, the first ``max_lag_`` equal to ``y_init``."""
         u = self._check_fitted(u)
-        y_init = np.asarray(y_init, dtype=float).reshape(-1)
-        if y_init.size < self.max_lag_:
-            raise ValueError(f"y_init needs at least max_lag_ = {self.max_lag_} samples, got {y_init.size}")
+        y_init = self._check_y_init(y_init, u)
         out, diverged = self._run(self._external(u), self.output_scaler_.forward(y_init[:self.max_lag_]), len(u))
         if diverged >= 0:
             warnings.warn(f"the free run diverged at sample {diverged}; outputs from there on are NaN",
@@ -232,12 +224,7 @@ class FuzzyNarx:
 
     def predict(self, u, y, horizon: int = 1) -> np.ndarray:
         """``horizon``-step-ahead prediction from measured ``y`` (the first max_lag_ + horizon - 1 are y)."""
-        u = self._check_fitted(u)
-        y = as_output(y)
-        if len(y) != len(u):
-            raise ValueError(f"u and y must have the same length, got {len(u)} and {len(y)}")
-        if isinstance(horizon, bool) or int(horizon) != horizon or horizon < 1:
-            raise ValueError(f"horizon must be a whole number >= 1, got {horizon!r}")
+        u, y = self._check_prediction(u, y, horizon)
         ext, yn = self._external(u), self.output_scaler_.forward(y)
         result = y.copy()
         lag = self.max_lag_
@@ -246,19 +233,6 @@ class FuzzyNarx:
             window, _ = self._run(ext[start:t + 1], yn[start:start + lag], lag + horizon)
             result[t] = self.output_scaler_.inverse(window[-1:])[0]
         return result
-
-    def score(self, u, y) -> float:
-        """Free-run fit [%] on (u, y)."""
-        y = as_output(y)
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", RuntimeWarning)
-            return fit_percent(y[self.max_lag_:], self.simulate(u, y[:self.max_lag_])[self.max_lag_:])
-
-    def save(self, path, metadata: dict | None = None) -> None:
-        """Write the model as JSON (settings, chromosome, consequents, normalisation); never pickle."""
-        from pamarm.identification.model_file import save_model
-
-        save_model(self, path, metadata)
 
     # --- model files --------------------------------------------------------------------------
     def _fitted_to_json(self) -> dict:

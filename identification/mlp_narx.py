@@ -14,7 +14,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from pamarm.identification import networks
-from pamarm.identification.metrics import fit_percent
+from pamarm.identification.base import NarxEstimator
 from pamarm.identification.narx import Normaliser, Orders, as_inputs, as_output
 
 NONLINEARITIES = {"sigmoid": networks.SIGMOID, "wavelet": networks.WAVELET}
@@ -23,7 +23,7 @@ FOCUSES = ("prediction", "simulation")
 LIMIT = 1e3
 
 
-class MlpNarx:
+class MlpNarx(NarxEstimator):
     """NARX model y(t) = f(y(t-1..t-na), u_i(t-nk_i .. t-nk_i-nb_i+1)) with an MLP-like f.
 
     Args:
@@ -199,14 +199,6 @@ class MlpNarx:
         return theta
 
     # --- using the model ----------------------------------------------------------------------
-    def _check_fitted(self, u) -> np.ndarray:
-        if not hasattr(self, "theta_"):
-            raise RuntimeError("this MlpNarx is not fitted yet: call fit(u, y) first")
-        u = as_inputs(u)
-        if u.shape[1] != self.n_inputs_:
-            raise ValueError(f"u has {u.shape[1]} input(s); the model was fitted with {self.n_inputs_}")
-        return u
-
     def simulate(self, u, y_init) -> np.ndarray:
         """Free-run output for inputs ``u``: ``len(u)`` samples, the first ``max_lag_`` equal to ``y_init``.
 
@@ -214,11 +206,7 @@ class MlpNarx:
         divergence on (its fit is -inf); it does not raise.
         """
         u = self._check_fitted(u)
-        y_init = np.asarray(y_init, dtype=float).reshape(-1)
-        if y_init.size < self.max_lag_:
-            raise ValueError(f"y_init needs at least max_lag_ = {self.max_lag_} samples, got {y_init.size}")
-        if len(u) < self.max_lag_:
-            raise ValueError(f"u needs at least max_lag_ = {self.max_lag_} samples, got {len(u)}")
+        y_init = self._check_y_init(y_init, u)
         o = self.orders_
         out = np.empty(len(u))
         diverged = networks.free_run(self._kind, self.theta_, self.input_scaler_.forward(u),
@@ -236,12 +224,7 @@ class MlpNarx:
 
         The first ``max_lag_ + horizon - 1`` samples are the measured ones.
         """
-        u = self._check_fitted(u)
-        y = as_output(y)
-        if len(y) != len(u):
-            raise ValueError(f"u and y must have the same length, got {len(u)} and {len(y)}")
-        if isinstance(horizon, bool) or int(horizon) != horizon or horizon < 1:
-            raise ValueError(f"horizon must be a whole number >= 1, got {horizon!r}")
+        u, y = self._check_prediction(u, y, horizon)
         o = self.orders_
         un, yn = self.input_scaler_.forward(u), self.output_scaler_.forward(y)
         if horizon == 1:
@@ -259,17 +242,3 @@ class MlpNarx:
                               np.empty((1, 1)))
             result[t] = self.output_scaler_.inverse(window[-1:])[0]
         return result
-
-    def score(self, u, y) -> float:
-        """Free-run fit [%] on (u, y), started from y's first ``max_lag_`` samples."""
-        y = as_output(y)
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", RuntimeWarning)
-            return fit_percent(y[self.max_lag_:], self.simulate(u, y[:self.max_lag_])[self.max_lag_:])
-
-    # --- files -----------------------------------------------------------------------------
-    def save(self, path, metadata: dict | None = None) -> None:
-        """Write the model as JSON (settings, normalisation, parameters, metadata); never pickle."""
-        from pamarm.identification.model_file import save_model
-
-        save_model(self, path, metadata)

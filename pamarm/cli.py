@@ -172,9 +172,9 @@ def _demo(args: argparse.Namespace) -> int:
 
 def _bench(args: argparse.Namespace) -> int:
     import json
-    import re
 
     from pamarm.benchmarks import run_all, summary_table
+    from pamarm.reporting import write_section
 
     def progress(name: str) -> None:
         if not args.quiet:
@@ -192,14 +192,7 @@ def _bench(args: argparse.Namespace) -> int:
                               f"Command: `pamarm bench{' --quick' if args.quick else ''} --markdown "
                               f"{Path(args.markdown).name}`, on {results['machine']}. Every ratio's anchor was "
                               "measured in the same run.", "", summary_table(results), "", end])
-        path = Path(args.markdown)
-        text = path.read_text() if path.exists() else "# Benchmarks\n"
-        if begin in text:
-            text = re.sub(re.escape(begin) + ".*?" + re.escape(end), lambda _: section, text, flags=re.S)
-        else:
-            head, _, rest = text.partition("\n")
-            text = f"{head}\n\n{section}\n{rest}"
-        path.write_text(text)
+        path = write_section(args.markdown, begin, end, section, "# Benchmarks")
         print(f"wrote the summary into {path}", file=sys.stderr)
     return 0
 

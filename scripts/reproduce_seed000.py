@@ -16,8 +16,6 @@ from __future__ import annotations
 
 import argparse
 import math
-import os
-import re
 import sys
 import tempfile
 import time
@@ -28,6 +26,7 @@ import numpy as np
 
 from pamarm import trace
 from pamarm.identification import FuzzyNarx, error_band, fitness
+from pamarm.reporting import image_links, write_section
 from pamarm.simulate import simulate
 
 STRUCTURES = ("uudot", "narx11", "narx22")
@@ -135,7 +134,7 @@ def report(rows: list[dict], paths: list[Path], seconds: float, report_dir: Path
             lines.append(f"| {direction} | {structure} | {paper_f[0]:,} / {paper_f[1]:,} | {j1['fitness']:,.0f} / "
                          f"{j2['fitness']:,.0f} | {paper_b[0]} / {paper_b[1]} {unit} | +-{j1['band']:.3g} / "
                          f"+-{j2['band']:.3g} {unit} | {j1['mfs']} / {j2['mfs']} |")
-    lines += ["", *[f"![{p.stem}]({Path(os.path.relpath(p.resolve(), report_dir)).as_posix()})" for p in paths],
+    lines += ["", *image_links(paths, report_dir),
               "", END]
     return "\n".join(lines)
 
@@ -157,12 +156,7 @@ def main() -> None:
     half = len(data) // 2
     paths = figures(rows, data.t[:half], out)
     section = report(rows, paths, time.perf_counter() - start, report_path.resolve().parent)
-    text = report_path.read_text() if report_path.exists() else "# Reproductions of the seed papers\n\n"
-    if BEGIN in text:
-        text = re.sub(re.escape(BEGIN) + ".*?" + re.escape(END), lambda _: section, text, flags=re.S)
-    else:
-        text = text.rstrip("\n") + "\n\n" + section + "\n"
-    report_path.write_text(text)
+    write_section(report_path, BEGIN, END, section, "# Reproductions of the seed papers")
     print(f"wrote {report_path} and {len(paths)} figures in {out}")
 
 

@@ -18,8 +18,6 @@ from __future__ import annotations
 import argparse
 import itertools
 import math
-import os
-import re
 import sys
 import tempfile
 import time
@@ -28,6 +26,7 @@ from pathlib import Path
 
 from pamarm import trace
 from pamarm.identification import MlpNarx, fit_percent
+from pamarm.reporting import image_links, write_section
 from pamarm.simulate import simulate
 
 # (axis, output, na=nb, neurons, nonlinearity) -> the paper's Fgof [%] (Tables 2 and 3)
@@ -128,7 +127,7 @@ def report(rows: list[dict], figures: list[Path], seconds: float, report_dir: Pa
             cells.append(f"{best['fit']:.2f} % (na=nb={best['order']}, {best['neurons']} {best['nonlinearity']})")
         lines.append(f"| {axis} | {'U/phi' if output == 'angle' else 'U/dp'} | {paper_best:.2f} | {cells[0]} "
                      f"| {cells[1]} |")
-    lines += ["", *[f"![{p.stem}]({Path(os.path.relpath(p.resolve(), report_dir)).as_posix()})" for p in figures], "", END]
+    lines += ["", *image_links(figures, report_dir), "", END]
     return "\n".join(lines)
 
 
@@ -155,12 +154,7 @@ def main() -> None:
         figure(rows, test, axis, output, path)
         figures.append(path)
     section = report(rows, figures, time.perf_counter() - start, report_path.resolve().parent)
-    text = report_path.read_text() if report_path.exists() else "# Reproductions of the seed papers\n\n"
-    if BEGIN in text:
-        text = re.sub(re.escape(BEGIN) + ".*?" + re.escape(END), lambda _: section, text, flags=re.S)
-    else:
-        text = text.rstrip("\n") + "\n\n" + section + "\n"
-    report_path.write_text(text)
+    write_section(report_path, BEGIN, END, section, "# Reproductions of the seed papers")
     print(f"wrote {report_path} and {len(figures)} figures in {out}")
 
 

@@ -81,3 +81,14 @@ def test_identify_fuzzy_narx_with_progress_and_fitness_plot(tmp_path, capsys):
     captured = capsys.readouterr()
     assert "generation 4/4, best fitness" in captured.err and "narx22, wls consequents" in captured.out
     assert (tmp_path / "f_fitness.png").exists() and load_model_file(tmp_path / "f.json").structure == "narx22"
+
+
+def test_generated_report_sections_replace_only_their_markers(tmp_path):
+    from pamarm.reporting import write_section
+
+    report = tmp_path / "R.md"
+    write_section(report, "<!-- a:begin -->", "<!-- a:end -->", "<!-- a:begin -->\none\n<!-- a:end -->", "# R")
+    report.write_text(report.read_text() + "\nhand-written analysis\n")
+    write_section(report, "<!-- a:begin -->", "<!-- a:end -->", "<!-- a:begin -->\ntwo\n<!-- a:end -->", "# R")
+    text = report.read_text()
+    assert text.startswith("# R") and "two" in text and "one" not in text and "hand-written analysis" in text
