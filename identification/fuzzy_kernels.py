@@ -86,6 +86,13 @@ def _fire(z, centres, counts, nv, index, weight, digits_all, base, mu, want_digi
     return n_fired
 
 
+@numba.njit(cache=True)
+def _scratch(nv, d):
+    """Per-sample work buffers: premise values, regressors, fired rules' indices, weights and digits."""
+    return (np.empty(nv), np.empty(d), np.empty(1 << nv, dtype=np.int64), np.empty(1 << nv),
+            np.empty((1 << nv, nv), dtype=np.int64), np.empty(nv, dtype=np.int64), np.empty(nv))
+
+
 @numba.njit(cache=True, inline="always")
 def _premise(k, y, ext, premise_src, gains, nv, z):
     for i in range(nv):
@@ -111,13 +118,7 @@ def fit_consequents(y, ext, start, premise_src, regress_src, centres, counts, ga
         n_rules *= counts[i]
     A = np.zeros((n_rules, d, d))
     b = np.zeros((n_rules, d))
-    z = np.empty(nv)
-    x = np.empty(d)
-    index = np.empty(1 << nv, dtype=np.int64)
-    weight = np.empty(1 << nv)
-    digits = np.empty((1 << nv, nv), dtype=np.int64)
-    base = np.empty(nv, dtype=np.int64)
-    mu = np.empty(nv)
+    z, x, index, weight, digits, base, mu = _scratch(nv, d)
     for k in range(start, y.size):
         _premise(k, y, ext, premise_src, gains, nv, z)
         _regressors(k, y, ext, regress_src, x)
@@ -156,13 +157,7 @@ def free_run(y_init, ext, start, n, premise_src, regress_src, centres, counts, g
     """
     nv = premise_src.shape[0]
     d = regress_src.shape[0] + 1
-    z = np.empty(nv)
-    x = np.empty(d)
-    index = np.empty(1 << nv, dtype=np.int64)
-    weight = np.empty(1 << nv)
-    digits = np.empty((1 << nv, nv), dtype=np.int64)
-    base = np.empty(nv, dtype=np.int64)
-    mu = np.empty(nv)
+    z, x, index, weight, digits, base, mu = _scratch(nv, d)
     for k in range(start):
         out[k] = y_init[k]
     for k in range(start, n):
