@@ -7,7 +7,9 @@ number of symmetric triangular membership functions (centres ``centres[i, :count
 first-order, theta[r] . [x, 1] with the regressors x (``wls``), or the constant its seed
 point gives (``ga``, zero-order). Sources of variables and regressors are rows
 ``(kind, channel, lag)``: kind 0 is the output y(k - lag) (the model's own in a free run),
-kind 1 the external signal ``ext[k - lag, channel]`` (inputs and their derivatives).
+kind 1 the external signal ``ext[k - lag, channel]`` (inputs and their derivatives);
+:func:`shifted` turns them into what the kernels read: delayed external columns, and the
+output lags to read from the running output.
 """
 
 from __future__ import annotations
@@ -19,13 +21,6 @@ import numpy as np
 
 OUTPUT, EXTERNAL = 0, 1
 WLS, GA = 0, 1
-
-
-@numba.njit(cache=True, inline="always")
-def _source(kind, channel, lag, k, y, ext):
-    if kind == OUTPUT:
-        return y[k - lag]
-    return ext[k - lag, channel]
 
 
 @numba.njit(cache=True, inline="always")
@@ -94,25 +89,45 @@ def _scratch(nv, d):
 
 
 @numba.njit(cache=True, inline="always")
-def _premise(k, y, ext, premise_src, gains, nv, z):
+def _premise(k, y, premise, premise_lag, gains, nv, z):
     for i in range(nv):
-        v = gains[i] * _source(premise_src[i, 0], premise_src[i, 1], premise_src[i, 2], k, y, ext)
+        lag = premise_lag[i]
+        v = gains[i] * (y[k - lag] if lag > 0 else premise[k, i])
         z[i] = min(max(v, -1.0), 1.0)
 
 
 @numba.njit(cache=True, inline="always")
-def _regressors(k, y, ext, regress_src, x):
-    nx = regress_src.shape[0]
+def _regressors(k, y, regress, regress_lag, x):
+    nx = regress_lag.size
     for j in range(nx):
-        x[j] = _source(regress_src[j, 0], regress_src[j, 1], regress_src[j, 2], k, y, ext)
+        lag = regress_lag[j]
+        x[j] = y[k - lag] if lag > 0 else regress[k, j]
     x[nx] = 1.0
 
 
+def shifted(ext: np.ndarray, sources: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per-sample values of the external sources, already delayed, and each source's output lag.
+
+    Column j of the first array is ``ext[k - lag_j, channel_j]`` for external sources (0
+    before the data start); the second holds the output lag of output sources (0 for
+    external ones), which the kernels read from the running output instead.
+    """
+    n = ext.shape[0]
+    values = np.zeros((n, len(sources)))
+    lags = np.zeros(len(sources), dtype=np.int64)
+    for j, (kind, channel, lag) in enumerate(sources):
+        if kind == OUTPUT:
+            lags[j] = lag
+        else:
+            values[lag:, j] = ext[:n - lag, channel] if lag else ext[:, channel]
+    return values, lags
+
+
 @numba.njit(cache=True)
-def fit_consequents(y, ext, start, premise_src, regress_src, centres, counts, gains, ridge):
+def fit_consequents(y, premise, premise_lag, regress, regress_lag, start, centres, counts, gains, ridge):
     """First-order consequents by weighted least squares per rule (one-step, measured outputs)."""
-    nv = premise_src.shape[0]
-    d = regress_src.shape[0] + 1
+    nv = premise_lag.size
+    d = regress_lag.size + 1
     n_rules = 1
     for i in range(nv):
         n_rules *= counts[i]
@@ -120,8 +135,8 @@ def fit_consequents(y, ext, start, premise_src, regress_src, centres, counts, ga
     b = np.zeros((n_rules, d))
     z, x, index, weight, digits, base, mu = _scratch(nv, d)
     for k in range(start, y.size):
-        _premise(k, y, ext, premise_src, gains, nv, z)
-        _regressors(k, y, ext, regress_src, x)
+        _premise(k, y, premise, premise_lag, gains, nv, z)
+        _regressors(k, y, regress, regress_lag, x)
         n_fired = _fire(z, centres, counts, nv, index, weight, digits, base, mu, False)
         for f in range(n_fired):
             w = weight[f]
@@ -148,22 +163,22 @@ def fit_consequents(y, ext, start, premise_src, regress_src, centres, counts, ga
 
 
 @numba.njit(cache=True)
-def free_run(y_init, ext, start, n, premise_src, regress_src, centres, counts, gains, mode, theta,
+def free_run(y_init, premise, premise_lag, regress, regress_lag, start, n, centres, counts, gains, mode, theta,
              rb_power, direction, out_centres, out_count, out_scale, limit, out):
     """Simulate ``n`` samples (normalised) into ``out``, the model's own outputs fed back.
 
     The first ``start`` outputs are ``y_init``. Returns the first index where the output
     left [-limit, limit] (diverged; later outputs NaN), or -1.
     """
-    nv = premise_src.shape[0]
-    d = regress_src.shape[0] + 1
+    nv = premise_lag.size
+    d = regress_lag.size + 1
     z, x, index, weight, digits, base, mu = _scratch(nv, d)
     for k in range(start):
         out[k] = y_init[k]
     for k in range(start, n):
-        _premise(k, out, ext, premise_src, gains, nv, z)
+        _premise(k, out, premise, premise_lag, gains, nv, z)
         if mode == WLS:
-            _regressors(k, out, ext, regress_src, x)
+            _regressors(k, out, regress, regress_lag, x)
         n_fired = _fire(z, centres, counts, nv, index, weight, digits, base, mu, mode == GA)
         value = 0.0
         for f in range(n_fired):
@@ -187,8 +202,8 @@ def free_run(y_init, ext, start, n, premise_src, regress_src, centres, counts, g
 
 
 @numba.njit(cache=True, parallel=True)
-def population_mse(y, ext, start, fit_from, premise_src, regress_src, centres, counts, gains, mode, rb_power,
-                   direction, out_centres, out_count, out_scale, ridge, limit, scale):
+def population_mse(y, premise, premise_lag, regress, regress_lag, start, fit_from, centres, counts, gains, mode,
+                   rb_power, direction, out_centres, out_count, out_scale, ridge, limit, scale):
     """Free-run MSE (in display units: ``scale`` per normalised unit) of every chromosome, in parallel.
 
     Per-chromosome arrays have a leading population axis. A diverged run scores inf.
@@ -197,12 +212,14 @@ def population_mse(y, ext, start, fit_from, premise_src, regress_src, centres, c
     result = np.empty(pop)
     for c in numba.prange(pop):
         if mode == WLS:
-            theta = fit_consequents(y, ext, start, premise_src, regress_src, centres[c], counts[c], gains[c], ridge)
+            theta = fit_consequents(y, premise, premise_lag, regress, regress_lag, start, centres[c], counts[c],
+                                    gains[c], ridge)
         else:
-            theta = np.zeros((1, regress_src.shape[0] + 1))
+            theta = np.zeros((1, regress_lag.size + 1))
         out = np.empty(y.size)
-        diverged = free_run(y, ext, start, y.size, premise_src, regress_src, centres[c], counts[c], gains[c], mode,
-                            theta, rb_power[c], direction[c], out_centres[c], out_count[c], out_scale[c], limit, out)
+        diverged = free_run(y, premise, premise_lag, regress, regress_lag, start, y.size, centres[c], counts[c],
+                            gains[c], mode, theta, rb_power[c], direction[c], out_centres[c], out_count[c],
+                            out_scale[c], limit, out)
         if diverged >= 0:
             result[c] = np.inf
             continue

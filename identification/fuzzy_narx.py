@@ -152,10 +152,22 @@ class FuzzyNarx(NarxEstimator):
         decoded = [self._decode(c) for c in chromosomes]
         stack = {k: np.array([d[k] for d in decoded]) for k in decoded[0]}
         scale = self.output_unit_scale * (self.output_scaler_.high - self.output_scaler_.low)[0] / 2
-        return fk.population_mse(yn, ext, self.max_lag_, self.max_lag_, self._premise, self._regress, stack["centres"],
-                                 stack["counts"], stack["gains"], self._mode, stack["rb_power"], stack["direction"],
+        sources = self._sources(ext)
+        return fk.population_mse(yn, *sources, self.max_lag_, self.max_lag_, stack["centres"], stack["counts"],
+                                 stack["gains"], self._mode, stack["rb_power"], stack["direction"],
                                  stack["out_centres"], stack["out_count"], stack["out_scale"], self.ridge, LIMIT,
                                  scale)
+
+    def _sources(self, ext: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """What the kernels read: delayed external premise and regressor columns, and output lags."""
+        cached = getattr(self, "_sources_cache", None)
+        if cached is not None and cached[0] is ext:
+            return cached[1]
+        premise, premise_lag = fk.shifted(ext, self._premise)
+        regress, regress_lag = fk.shifted(ext, self._regress)
+        result = (premise, premise_lag, regress, regress_lag)
+        self._sources_cache = (ext, result)
+        return result
 
     def fit(self, u, y) -> FuzzyNarx:
         """Identify from inputs ``u`` (N,) or (N, n_inputs) and output ``y`` (N,); returns self."""
@@ -188,6 +200,7 @@ class FuzzyNarx(NarxEstimator):
         best, fitness, history = mga.run(self._fields, evaluate, settings, self.seed, progress)
         self.chromosome_, self.fitness_, self.history_ = best, fitness, history
         self._set_model(yn, ext)
+        self.__dict__.pop("_sources_cache", None)
         return self
 
     def _set_model(self, yn: np.ndarray | None, ext: np.ndarray | None) -> None:
@@ -196,7 +209,7 @@ class FuzzyNarx(NarxEstimator):
         self._decoded = decoded
         if yn is not None:
             if self._mode == fk.WLS:
-                self.theta_ = fk.fit_consequents(yn, ext, self.max_lag_, self._premise, self._regress, self.centres_,
+                self.theta_ = fk.fit_consequents(yn, *self._sources(ext), self.max_lag_, self.centres_,
                                                  self.counts_, self.gains_, self.ridge)
             else:
                 self.theta_ = np.zeros((1, len(self._regress) + 1))
@@ -205,7 +218,9 @@ class FuzzyNarx(NarxEstimator):
     def _run(self, ext: np.ndarray, y_init_n: np.ndarray, n: int) -> tuple[np.ndarray, int]:
         d = self._decoded
         out = np.empty(n)
-        diverged = fk.free_run(y_init_n, ext, self.max_lag_, n, self._premise, self._regress, self.centres_,
+        premise, premise_lag = fk.shifted(ext, self._premise)
+        regress, regress_lag = fk.shifted(ext, self._regress)
+        diverged = fk.free_run(y_init_n, premise, premise_lag, regress, regress_lag, self.max_lag_, n, self.centres_,
                                self.counts_, self.gains_, self._mode, self.theta_, d["rb_power"], d["direction"],
                                d["out_centres"], d["out_count"], d["out_scale"], LIMIT, out)
         return out, diverged

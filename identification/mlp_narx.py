@@ -94,7 +94,8 @@ class MlpNarx(NarxEstimator):
                 warnings.warn("no stable free run to start the simulation focus from; the model keeps its "
                               "prediction-focus parameters", RuntimeWarning, stacklevel=2)
         self.theta_ = theta
-        self.__dict__.pop("_jacobian_buffers", None)
+        self.__dict__.pop("_jacobian_buffers", None)  # fitting caches, not part of the model
+        self.__dict__.pop("_input_regressors", None)
         return self
 
     def _initial(self, X: np.ndarray, target: np.ndarray) -> np.ndarray:
@@ -148,8 +149,11 @@ class MlpNarx(NarxEstimator):
         out = np.empty(len(yn))
         rows = len(yn) - o.max_lag
         jacobian = self._buffer(rows, theta.size) if want_jacobian else np.empty((1, theta.size))
-        diverged = networks.free_run(self._kind, theta, un, yn[:o.max_lag], o.na, np.array(o.nb), np.array(o.nk),
-                                     o.max_lag, self._n, want_jacobian, LIMIT, out, jacobian)
+        cached = self.__dict__.get("_input_regressors")
+        if cached is None or cached[0] is not un:
+            cached = self._input_regressors = (un, networks.input_regressors(un, o.nb, o.nk))
+        diverged = networks.free_run(self._kind, theta, cached[1], yn[:o.max_lag], o.na, o.max_lag, self._n,
+                                     want_jacobian, LIMIT, out, jacobian)
         residual = yn[o.max_lag:] - out[o.max_lag:]
         if diverged >= 0:
             residual = np.full(rows, np.inf)
@@ -209,9 +213,9 @@ class MlpNarx(NarxEstimator):
         y_init = self._check_y_init(y_init, u)
         o = self.orders_
         out = np.empty(len(u))
-        diverged = networks.free_run(self._kind, self.theta_, self.input_scaler_.forward(u),
-                                     self.output_scaler_.forward(y_init[:o.max_lag]), o.na, np.array(o.nb),
-                                     np.array(o.nk), o.max_lag, self._n, False, LIMIT, out, np.empty((1, 1)))
+        xu = networks.input_regressors(self.input_scaler_.forward(u), o.nb, o.nk)
+        diverged = networks.free_run(self._kind, self.theta_, xu, self.output_scaler_.forward(y_init[:o.max_lag]),
+                                     o.na, o.max_lag, self._n, False, LIMIT, out, np.empty((1, 1)))
         if diverged >= 0:
             warnings.warn(f"the free run diverged at sample {diverged}; outputs from there on are NaN",
                           RuntimeWarning, stacklevel=2)
@@ -234,11 +238,11 @@ class MlpNarx(NarxEstimator):
             result = np.concatenate([y[:o.max_lag], self.output_scaler_.inverse(out)])
             return result
         result = y.copy()
+        xu = networks.input_regressors(un, o.nb, o.nk)
         for t in range(o.max_lag + horizon - 1, len(y)):
             start = t - horizon + 1 - o.max_lag
             window = np.empty(o.max_lag + horizon)
-            networks.free_run(self._kind, self.theta_, un[start:t + 1], yn[start:start + o.max_lag], o.na,
-                              np.array(o.nb), np.array(o.nk), o.max_lag, self._n, False, LIMIT, window,
-                              np.empty((1, 1)))
+            networks.free_run(self._kind, self.theta_, xu[start:t + 1], yn[start:start + o.max_lag], o.na,
+                              o.max_lag, self._n, False, LIMIT, window, np.empty((1, 1)))
             result[t] = self.output_scaler_.inverse(window[-1:])[0]
         return result

@@ -91,17 +91,17 @@ def one_step(kind, theta, X, p, n, want_jacobian, out, jacobian):
 
 
 @numba.njit(cache=True, error_model="numpy", fastmath=True)
-def free_run(kind, theta, u, y_init, na, nb, nk, max_lag, n, want_jacobian, limit, out, jacobian):
-    """Simulate the normalised output ``out`` (len(u)) with its own past fed back.
+def free_run(kind, theta, xu, y_init, na, max_lag, n, want_jacobian, limit, out, jacobian):
+    """Simulate the normalised output ``out`` (len(xu)) with its own past fed back.
 
-    The first ``max_lag`` outputs are ``y_init``. With ``want_jacobian``, row t - max_lag
-    of ``jacobian`` is d out[t] / d theta. Returns the first index where |out| exceeded
-    ``limit`` or turned non-finite (the run diverged; later outputs are NaN), else -1.
+    ``xu`` holds the input regressors of every sample, already delayed
+    (:func:`input_regressors`). The first ``max_lag`` outputs are ``y_init``. With
+    ``want_jacobian``, row t - max_lag of ``jacobian`` is d out[t] / d theta. Returns the
+    first index where |out| exceeded ``limit`` or turned non-finite (the run diverged;
+    later outputs are NaN), else -1.
     """
-    N = u.shape[0]
-    p = na
-    for i in range(nb.size):
-        p += nb[i]
+    N = xu.shape[0]
+    p = na + xu.shape[1]
     x = np.empty(p)
     grad_x = np.empty(p)
     scratch = np.empty(theta.size)
@@ -110,11 +110,8 @@ def free_run(kind, theta, u, y_init, na, nb, nk, max_lag, n, want_jacobian, limi
     for t in range(max_lag, N):
         for i in range(na):
             x[i] = out[t - 1 - i]
-        col = na
-        for ch in range(nb.size):
-            for j in range(nb[ch]):
-                x[col] = u[t - nk[ch] - j, ch]
-                col += 1
+        for j in range(xu.shape[1]):
+            x[na + j] = xu[t, j]
         row = jacobian[t - max_lag] if want_jacobian else scratch
         f = evaluate(kind, theta, x, p, n, row, grad_x, want_jacobian)
         if not (abs(f) <= limit):
@@ -131,3 +128,16 @@ def free_run(kind, theta, u, y_init, na, nb, nk, max_lag, n, want_jacobian, limi
                     for q in range(theta.size):
                         row[q] += g * previous[q]
     return -1
+
+
+def input_regressors(u: np.ndarray, nb, nk) -> np.ndarray:
+    """u_c(t - nk_c - j) for every channel c and j < nb_c, one row per sample t (0 before the data)."""
+    n = u.shape[0]
+    columns = []
+    for channel, (b, k) in enumerate(zip(nb, nk, strict=True)):
+        for j in range(b):
+            lag = k + j
+            column = np.zeros(n)
+            column[lag:] = u[:n - lag, channel] if lag else u[:, channel]
+            columns.append(column)
+    return np.column_stack(columns)
