@@ -41,6 +41,16 @@ class NarxEstimator:
             raise ValueError(f"u needs at least max_lag_ = {self.max_lag_} samples, got {len(u)}")
         return y_init
 
+    def _finish_free_run(self, out: np.ndarray, diverged: int, y_init: np.ndarray) -> np.ndarray:
+        """Normalised free-run output to the output's unit, the first ``max_lag_`` set to ``y_init``;
+        a divergence is reported with a ``RuntimeWarning`` (its outputs are NaN)."""
+        if diverged >= 0:
+            warnings.warn(f"the free run diverged at sample {diverged}; outputs from there on are NaN",
+                          RuntimeWarning, stacklevel=3)
+        result = self.output_scaler_.inverse(out)
+        result[:self.max_lag_] = y_init[:self.max_lag_]
+        return result
+
     def score(self, u, y) -> float:
         """Free-run fit [%] on (u, y), started from y's first ``max_lag_`` samples (-inf if it diverges)."""
         y = as_output(y)

@@ -30,7 +30,6 @@ from __future__ import annotations
 import math
 import sys
 import time
-import warnings
 
 import numpy as np
 
@@ -230,12 +229,7 @@ class FuzzyNarx(NarxEstimator):
         u = self._check_fitted(u)
         y_init = self._check_y_init(y_init, u)
         out, diverged = self._run(self._external(u), self.output_scaler_.forward(y_init[:self.max_lag_]), len(u))
-        if diverged >= 0:
-            warnings.warn(f"the free run diverged at sample {diverged}; outputs from there on are NaN",
-                          RuntimeWarning, stacklevel=2)
-        result = self.output_scaler_.inverse(out)
-        result[:self.max_lag_] = y_init[:self.max_lag_]
-        return result
+        return self._finish_free_run(out, diverged, y_init)
 
     def predict(self, u, y, horizon: int = 1) -> np.ndarray:
         """``horizon``-step-ahead prediction from measured ``y`` (the first max_lag_ + horizon - 1 are y)."""

@@ -216,12 +216,7 @@ class MlpNarx(NarxEstimator):
         xu = networks.input_regressors(self.input_scaler_.forward(u), o.nb, o.nk)
         diverged = networks.free_run(self._kind, self.theta_, xu, self.output_scaler_.forward(y_init[:o.max_lag]),
                                      o.na, o.max_lag, self._n, False, LIMIT, out, np.empty((1, 1)))
-        if diverged >= 0:
-            warnings.warn(f"the free run diverged at sample {diverged}; outputs from there on are NaN",
-                          RuntimeWarning, stacklevel=2)
-        result = self.output_scaler_.inverse(out)
-        result[:o.max_lag] = y_init[:o.max_lag]
-        return result
+        return self._finish_free_run(out, diverged, y_init)
 
     def predict(self, u, y, horizon: int = 1) -> np.ndarray:
         """``horizon``-step-ahead prediction from measured ``y``: sample t uses y up to t - horizon.

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import os
 import re
 from collections.abc import Sequence
@@ -24,3 +25,13 @@ def write_section(path: str | os.PathLike, begin: str, end: str, section: str, t
 def image_links(paths: Sequence[Path], report_dir: Path) -> list[str]:
     """Markdown image links to ``paths``, relative to the report's folder."""
     return [f"![{p.stem}]({Path(os.path.relpath(p.resolve(), report_dir)).as_posix()})" for p in paths]
+
+
+def reproduction_parser(description: str) -> argparse.ArgumentParser:
+    """The command line the reproduction scripts share: figures folder, report, quick, quiet."""
+    parser = argparse.ArgumentParser(description=description, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--out", default="docs/figures", help="folder for the figures")
+    parser.add_argument("--report", default="REPRODUCTION.md", help="report to write the section into")
+    parser.add_argument("--quick", action="store_true", help="a short smoke run")
+    parser.add_argument("-q", "--quiet", action="store_true", help="no progress lines")
+    return parser

@@ -14,7 +14,6 @@ the convergence and validation figures (the paper's Figs. 11-14).
 
 from __future__ import annotations
 
-import argparse
 import math
 import sys
 import tempfile
@@ -26,7 +25,7 @@ import numpy as np
 
 from pamarm import trace
 from pamarm.identification import FuzzyNarx, error_band, fitness
-from pamarm.reporting import image_links, write_section
+from pamarm.reporting import image_links, reproduction_parser, write_section
 from pamarm.simulate import simulate
 
 STRUCTURES = ("uudot", "narx11", "narx22")
@@ -140,11 +139,7 @@ def report(rows: list[dict], paths: list[Path], seconds: float, report_dir: Path
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--out", default="docs/figures")
-    parser.add_argument("--report", default="REPRODUCTION.md")
-    parser.add_argument("--quick", action="store_true", help="few generations (a smoke run)")
-    parser.add_argument("-q", "--quiet", action="store_true")
+    parser = reproduction_parser(__doc__)
     args = parser.parse_args()
     out, report_path = Path(args.out), Path(args.report)
     out.mkdir(parents=True, exist_ok=True)

@@ -15,7 +15,6 @@
 
 from __future__ import annotations
 
-import argparse
 import itertools
 import math
 import sys
@@ -26,7 +25,7 @@ from pathlib import Path
 
 from pamarm import trace
 from pamarm.identification import MlpNarx, fit_percent
-from pamarm.reporting import image_links, write_section
+from pamarm.reporting import image_links, reproduction_parser, write_section
 from pamarm.simulate import simulate
 
 # (axis, output, na=nb, neurons, nonlinearity) -> the paper's Fgof [%] (Tables 2 and 3)
@@ -132,11 +131,7 @@ def report(rows: list[dict], figures: list[Path], seconds: float, report_dir: Pa
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--out", default="docs/figures", help="folder for the figures")
-    parser.add_argument("--report", default="REPRODUCTION.md", help="report to write the seed-001 section into")
-    parser.add_argument("--quick", action="store_true", help="short traces and one focus (a smoke run)")
-    parser.add_argument("-q", "--quiet", action="store_true")
+    parser = reproduction_parser(__doc__)
     args = parser.parse_args()
     out, report_path = Path(args.out), Path(args.report)
     out.mkdir(parents=True, exist_ok=True)
