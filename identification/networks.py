@@ -27,17 +27,12 @@ def n_params(kind: int, p: int, n: int) -> int:
     return p + 1 + n + n * p + n if kind == SIGMOID else p + 1 + n + n + n * p
 
 
-@numba.njit(cache=True, error_model="numpy", fastmath=True)
-def evaluate(kind, theta, x, p, n, grad_theta, grad_x, want_grad):
-    """f(x); with ``want_grad`` also df/dtheta into ``grad_theta`` and df/dx into ``grad_x``."""
+@numba.njit(cache=True, error_model="numpy", inline="always")
+def _value(kind, theta, x, p, n):
+    """f(x) alone (no gradients): the free run's and the candidate checks' hot path."""
     f = theta[p]
     for j in range(p):
         f += theta[j] * x[j]
-        if want_grad:
-            grad_theta[j] = x[j]
-            grad_x[j] = theta[j]
-    if want_grad:
-        grad_theta[p] = 1.0
     a0 = p + 1
     if kind == SIGMOID:
         b0 = a0 + n
@@ -46,15 +41,46 @@ def evaluate(kind, theta, x, p, n, grad_theta, grad_x, want_grad):
             z = theta[c0 + k]
             for j in range(p):
                 z += theta[b0 + k * p + j] * x[j]
-            s = 1.0 / (1.0 + math.exp(-z)) if z > -700.0 else 0.0
+            f += theta[a0 + k] * (1.0 / (1.0 + math.exp(-z)))  # exp overflow gives 0, as it should
+    else:
+        s0 = a0 + n
+        c0 = s0 + n
+        for k in range(n):
+            scale = theta[s0 + k]
+            r2 = 0.0
+            for j in range(p):
+                dx = x[j] - theta[c0 + k * p + j]
+                r2 += dx * dx
+            rho = scale * scale * r2
+            f += theta[a0 + k] * ((p - rho) * math.exp(-0.5 * rho))
+    return f
+
+
+@numba.njit(cache=True, error_model="numpy", inline="always")
+def _value_and_grad(kind, theta, x, p, n, grad_theta, grad_x):
+    """f(x), with df/dtheta into ``grad_theta`` and df/dx into ``grad_x``."""
+    f = theta[p]
+    for j in range(p):
+        f += theta[j] * x[j]
+        grad_theta[j] = x[j]
+        grad_x[j] = theta[j]
+    grad_theta[p] = 1.0
+    a0 = p + 1
+    if kind == SIGMOID:
+        b0 = a0 + n
+        c0 = b0 + n * p
+        for k in range(n):
+            z = theta[c0 + k]
+            for j in range(p):
+                z += theta[b0 + k * p + j] * x[j]
+            s = 1.0 / (1.0 + math.exp(-z))
             f += theta[a0 + k] * s
-            if want_grad:
-                ds = theta[a0 + k] * s * (1.0 - s)
-                grad_theta[a0 + k] = s
-                grad_theta[c0 + k] = ds
-                for j in range(p):
-                    grad_theta[b0 + k * p + j] = ds * x[j]
-                    grad_x[j] += ds * theta[b0 + k * p + j]
+            ds = theta[a0 + k] * s * (1.0 - s)
+            grad_theta[a0 + k] = s
+            grad_theta[c0 + k] = ds
+            for j in range(p):
+                grad_theta[b0 + k * p + j] = ds * x[j]
+                grad_x[j] += ds * theta[b0 + k * p + j]
     else:
         s0 = a0 + n
         c0 = s0 + n
@@ -68,29 +94,38 @@ def evaluate(kind, theta, x, p, n, grad_theta, grad_x, want_grad):
             e = math.exp(-0.5 * rho)
             g = (p - rho) * e
             f += theta[a0 + k] * g
-            if want_grad:
-                dg = -e * (1.0 + 0.5 * (p - rho))  # dg/drho
-                common = theta[a0 + k] * dg
-                grad_theta[a0 + k] = g
-                grad_theta[s0 + k] = common * 2.0 * scale * r2
-                for j in range(p):
-                    dx = x[j] - theta[c0 + k * p + j]
-                    grad_theta[c0 + k * p + j] = -common * 2.0 * scale * scale * dx
-                    grad_x[j] += common * 2.0 * scale * scale * dx
+            dg = -e * (1.0 + 0.5 * (p - rho))  # dg/drho
+            common = theta[a0 + k] * dg
+            grad_theta[a0 + k] = g
+            grad_theta[s0 + k] = common * 2.0 * scale * r2
+            for j in range(p):
+                dx = x[j] - theta[c0 + k * p + j]
+                grad_theta[c0 + k * p + j] = -common * 2.0 * scale * scale * dx
+                grad_x[j] += common * 2.0 * scale * scale * dx
     return f
 
 
-@numba.njit(cache=True, error_model="numpy", fastmath=True)
+@numba.njit(cache=True, error_model="numpy")
+def evaluate(kind, theta, x, p, n, grad_theta, grad_x, want_grad):
+    """f(x); with ``want_grad`` also df/dtheta into ``grad_theta`` and df/dx into ``grad_x``."""
+    if want_grad:
+        return _value_and_grad(kind, theta, x, p, n, grad_theta, grad_x)
+    return _value(kind, theta, x, p, n)
+
+
+@numba.njit(cache=True, error_model="numpy")
 def one_step(kind, theta, X, p, n, want_jacobian, out, jacobian):
     """One-step-ahead outputs of regressor rows ``X`` into ``out``; the Jacobian rows if asked."""
     grad_x = np.empty(p)
-    scratch = np.empty(theta.size)
-    for t in range(X.shape[0]):
-        row = jacobian[t] if want_jacobian else scratch
-        out[t] = evaluate(kind, theta, X[t], p, n, row, grad_x, want_jacobian)
+    if want_jacobian:
+        for t in range(X.shape[0]):
+            out[t] = _value_and_grad(kind, theta, X[t], p, n, jacobian[t], grad_x)
+    else:
+        for t in range(X.shape[0]):
+            out[t] = _value(kind, theta, X[t], p, n)
 
 
-@numba.njit(cache=True, error_model="numpy", fastmath=True)
+@numba.njit(cache=True, error_model="numpy")
 def free_run(kind, theta, xu, y_init, na, max_lag, n, want_jacobian, limit, out, jacobian):
     """Simulate the normalised output ``out`` (len(xu)) with its own past fed back.
 
@@ -104,7 +139,7 @@ def free_run(kind, theta, xu, y_init, na, max_lag, n, want_jacobian, limit, out,
     p = na + xu.shape[1]
     x = np.empty(p)
     grad_x = np.empty(p)
-    scratch = np.empty(theta.size)
+    n_theta = theta.size
     for t in range(max_lag):
         out[t] = y_init[t]
     for t in range(max_lag, N):
@@ -112,8 +147,11 @@ def free_run(kind, theta, xu, y_init, na, max_lag, n, want_jacobian, limit, out,
             x[i] = out[t - 1 - i]
         for j in range(xu.shape[1]):
             x[na + j] = xu[t, j]
-        row = jacobian[t - max_lag] if want_jacobian else scratch
-        f = evaluate(kind, theta, x, p, n, row, grad_x, want_jacobian)
+        if want_jacobian:
+            row = jacobian[t - max_lag]
+            f = _value_and_grad(kind, theta, x, p, n, row, grad_x)
+        else:
+            f = _value(kind, theta, x, p, n)
         if not (abs(f) <= limit):
             for s in range(t, N):
                 out[s] = np.nan
@@ -125,7 +163,7 @@ def free_run(kind, theta, xu, y_init, na, max_lag, n, want_jacobian, limit, out,
                 if lag >= 0:
                     g = grad_x[i]
                     previous = jacobian[lag]
-                    for q in range(theta.size):
+                    for q in range(n_theta):
                         row[q] += g * previous[q]
     return -1
 
