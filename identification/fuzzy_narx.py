@@ -117,11 +117,9 @@ class FuzzyNarx(NarxEstimator):
 
     def _decode(self, chromosome: np.ndarray) -> dict:
         nv = len(self._premise)
-        mf_bits = self._fields[0]
         bounds = np.cumsum([0, *self._fields])
         field = [chromosome[bounds[i]:bounds[i + 1]] for i in range(len(self._fields))]
         counts = np.array([3 + 2 * _bits_to_int(field[3 * i]) for i in range(nv)], dtype=np.int64)
-        del mf_bits
         grid = np.zeros((nv, 9))
         for i in range(nv):
             grid[i, :counts[i]] = centres(counts[i], _spacing(field[3 * i + 1]))

@@ -113,7 +113,12 @@ def _compose_xyzw(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 def _pressure_colours(pressure: np.ndarray, p_max: float) -> np.ndarray:
     x = np.clip(pressure / p_max, 0.0, 1.0)
-    return np.column_stack([255 * x, 60 + 0 * x, 255 * (1 - x), 255 + 0 * x]).astype(np.uint8)
+    colours = np.empty((len(x), 4), dtype=np.uint8)
+    colours[:, 0] = 255 * x
+    colours[:, 1] = 60
+    colours[:, 2] = 255 * (1 - x)
+    colours[:, 3] = 255
+    return colours
 
 
 def blueprint(signal_groups: Sequence[str]):

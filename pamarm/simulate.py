@@ -14,7 +14,7 @@ import multiprocessing
 import os
 import sys
 import time
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -26,7 +26,7 @@ from pamarm import randomisation
 from pamarm.model import MUSCLES, _muscle_index, build_spec, compile_spec, model_params
 from pamarm.signals import PRESETS, SignalSpec, default_spec
 from pamarm.stepping import run_samples
-from pamarm.trace import TraceWriter, partial_path
+from pamarm.trace import TraceWriter
 
 BLOCK = 2048
 
@@ -240,7 +240,3 @@ def simulate_many(output: str | os.PathLike, episodes: int, workers: int = 1, se
             raise
     return sorted(done)
 
-
-def interrupted_partials(paths: Sequence[str | os.PathLike]) -> list[Path]:
-    """The ``.partial`` files left for ``paths`` (traces that did not complete)."""
-    return [partial_path(p) for p in paths if partial_path(p).exists()]
