@@ -1,8 +1,15 @@
-"""The compiled inner step of ``PamArmEnv``: voltages in, physics, sensors, reference, reward.
+"""The compiled inner step of ``PamArmEnv``: voltages in, physics, sensors, reference, reward, state.
 
-One numba call per env step instead of dozens of small numpy operations (which cost more
-than the physics). Units as in the env: rad, rad/s, Pa (pressures are reported in kPa by
-the env), V, s.
+One numba call per env step does everything between the action and the returned arrays,
+because dozens of small numpy operations, or a dozen array arguments to one call, cost
+more than the physics itself. The call reaches ``mjData``'s arrays through the data
+address and their struct offsets (``pamarm.mjlayout``), and it keeps the env's settings
+and memory in one flat float64 buffer: its first ``IDX_SIZE`` words, viewed as int64,
+are ``idx`` (addresses, sizes, offsets) and the rest is ``ws`` (memory, constants, muscle
+parameters, noise), with the layouts below (:class:`Workspace` builds them). One buffer
+rather than several arrays because numba's dispatch costs about 60 ns per array argument.
+
+Units as in the env: rad, rad/s, Pa (the observation reports pressures in kPa), V, s.
 """
 
 from __future__ import annotations
@@ -11,90 +18,211 @@ import math
 
 import numba
 import numpy as np
+from numba import carray
 
+from pamarm import mjlayout
+from pamarm.model import ADR_ACT, ADR_QPOS, ADR_SIZE, _state_vector
+from pamarm.pointers import f64_ptr, i64_ptr
 from pamarm.stepping import step_physics
 
 TASK_TRACK, TASK_REACH, TASK_FREE = 0, 1, 2
+MAX_NU = 4
+NOISE_BLOCK = 4096  # pressure-noise rows drawn from the env's np_random at a time
+
+# Return codes of env_step besides the clipped count (>= 0).
+NONFINITE_ACTION, NOISE_EXHAUSTED, WRONG_SIZE = -1, -2, -3
+
+# ws (float64). What the env remembers between steps:
+WS_ENCODER, WS_VELOCITY, WS_STEP, WS_NOISE_ROW = 0, 2, 4, 5
+# the episode's constants:
+WS_RESOLUTION, WS_ALPHA, WS_PERIOD, WS_EFFORT = 6, 7, 8, 9
+WS_LOW, WS_HIGH, WS_MID, WS_HALF = 10, 10 + MAX_NU, 10 + 2 * MAX_NU, 10 + 3 * MAX_NU
+WS_TARGET = 10 + 4 * MAX_NU      # 2 target angles [rad] (reach)
+WS_REFERENCE = WS_TARGET + 2     # amplitudes, frequencies, phases: 3 x (2, terms)
+# then the muscles' parameter rows (4 x nuser) at idx[IDX_ROWS] and the noise block
+# (NOISE_BLOCK x 4) at idx[IDX_NOISE].
+
+# idx (int64): addresses, sizes, struct offsets, indices.
+IDX_MODEL, IDX_DATA, IDX_SUBSTEPS, IDX_TASK, IDX_NU, IDX_TERMS, IDX_NOBS = 0, 1, 2, 3, 4, 5, 6
+IDX_NQ, IDX_NV, IDX_NA, IDX_NUSER, IDX_ROWS, IDX_NOISE = 7, 8, 9, 10, 11, 12
+IDX_OFF_QPOS, IDX_OFF_QVEL, IDX_OFF_ACT, IDX_OFF_CTRL = 13, 14, 15, 16
+IDX_ADDRESSES = 17  # _StateIndex.addresses (pamarm.model's ADR_* layout) from here
+IDX_QPOS, IDX_PRESSURE = IDX_ADDRESSES + ADR_QPOS, IDX_ADDRESSES + ADR_ACT
+IDX_SIZE = IDX_ADDRESSES + ADR_SIZE
+
+
+def out_layout(n_obs: int, nu: int) -> tuple[slice, slice, slice, int, int]:
+    """Where the kernels write: observation, applied voltages, tracking error, reward, state start."""
+    applied = n_obs + nu
+    return slice(0, n_obs), slice(n_obs, applied), slice(applied, applied + 2), applied + 2, applied + 3
+
+
+class Workspace:
+    """The buffer of one env (``buffer``, with its views ``idx`` and ``ws``) and setters for its parts."""
+
+    def __init__(self, terms: int, n_obs: int, task: int):
+        self.terms = terms
+        self.rows_at = WS_REFERENCE + 6 * terms
+        self.buffer = np.zeros(IDX_SIZE)
+        self.idx = self.buffer.view(np.int64)
+        self.idx[IDX_TERMS], self.idx[IDX_NOBS], self.idx[IDX_TASK] = terms, n_obs, task
+        self.idx[IDX_OFF_QPOS:IDX_OFF_CTRL + 1] = [mjlayout.offset("mjData", f) for f in ("qpos", "qvel", "act", "ctrl")]
+        self.ws = np.zeros(0)
+
+    def attach(self, model, data, substeps: int, rows: np.ndarray, addresses: np.ndarray) -> None:
+        """Point the kernels at a (new) model and data (``rows`` and ``addresses`` as in ``_StateIndex``)."""
+        idx = self.idx
+        idx[IDX_MODEL], idx[IDX_DATA], idx[IDX_SUBSTEPS] = model._address, data._address, substeps
+        idx[IDX_NU], idx[IDX_NQ], idx[IDX_NV], idx[IDX_NA] = model.nu, model.nq, model.nv, model.na
+        idx[IDX_NUSER], idx[IDX_ROWS] = rows.size // 4, self.rows_at
+        idx[IDX_NOISE] = self.rows_at + rows.size
+        idx[IDX_ADDRESSES:IDX_SIZE] = addresses
+        size = IDX_SIZE + idx[IDX_NOISE] + 4 * NOISE_BLOCK
+        if self.buffer.size != size:
+            self.buffer = np.concatenate([self.buffer[:IDX_SIZE], np.zeros(size - IDX_SIZE)])
+            self.idx, self.ws = self.buffer[:IDX_SIZE].view(np.int64), self.buffer[IDX_SIZE:]
+        self.ws[self.rows_at:self.idx[IDX_NOISE]] = rows
+
+    def set_episode(self, resolution: float, alpha: float, period: float, effort: float, low: np.ndarray,
+                    high: np.ndarray, target: np.ndarray, amps: np.ndarray, freqs: np.ndarray, phases: np.ndarray,
+                    encoder: np.ndarray) -> None:
+        """The episode's constants and a fresh memory (encoder angles ``encoder``, velocity 0)."""
+        ws, nu = self.ws, low.size
+        ws[:WS_RESOLUTION] = 0.0
+        ws[WS_ENCODER:WS_ENCODER + 2] = encoder
+        ws[WS_RESOLUTION], ws[WS_ALPHA], ws[WS_PERIOD], ws[WS_EFFORT] = resolution, alpha, period, effort
+        ws[WS_LOW:WS_LOW + nu], ws[WS_HIGH:WS_HIGH + nu] = low, high
+        ws[WS_MID:WS_MID + nu], ws[WS_HALF:WS_HALF + nu] = (low + high) / 2, (high - low) / 2
+        ws[WS_TARGET:WS_TARGET + 2] = target
+        ws[WS_REFERENCE:self.rows_at] = np.concatenate([amps.ravel(), freqs.ravel(), phases.ravel()])
+
+    def set_noise(self, block: np.ndarray) -> None:
+        """A new (NOISE_BLOCK, 4) block of pressure noise [Pa], used from its first row."""
+        start = self.idx[IDX_NOISE]
+        self.ws[start:start + block.size] = block.ravel()
+        self.ws[WS_NOISE_ROW] = 0
+
+
+@numba.njit(cache=True, inline="always")
+def _field(d_addr, byte_offset, n):
+    return carray(f64_ptr(carray(i64_ptr(d_addr + byte_offset), 1)[0]), n)
 
 
 @numba.njit(cache=True)
-def reference(task, t, amps, freqs, phases, target, out):
-    """The reference [rad] of both joints at time ``t`` [s] into ``out``."""
+def reference(t, ws, idx, out):
+    """The reference [rad] (``track``) or the target (``reach``) of both joints at time ``t`` [s] into ``out``."""
+    terms = idx[IDX_TERMS]
     for j in range(2):
-        if task == TASK_REACH:
-            out[j] = target[j]
-        else:
-            r = 0.0
-            for k in range(amps.shape[1]):
-                r += amps[j, k] * (math.sin(2 * math.pi * freqs[j, k] * t + phases[j, k]) - math.sin(phases[j, k]))
-            out[j] = r
+        if idx[IDX_TASK] == TASK_REACH:
+            out[j] = ws[WS_TARGET + j]
+            continue
+        r = 0.0
+        for k in range(terms):
+            amp = ws[WS_REFERENCE + j * terms + k]
+            freq = ws[WS_REFERENCE + 2 * terms + j * terms + k]
+            phase = ws[WS_REFERENCE + 4 * terms + j * terms + k]
+            r += amp * (math.sin(2 * math.pi * freq * t + phase) - math.sin(phase))  # exactly 0 at t = 0
+        out[j] = r
 
 
-@numba.njit(cache=True)
-def sense(qpos, act, qpos_adr, pressure_adr, resolution, filt, alpha, period, noise, task, t, amps, freqs, phases,
-          target, obs):
-    """Fill ``obs``: encoder angles, filtered velocity, noisy pressures [kPa], reference and error.
-
-    ``filt`` holds the previous encoder angles (0, 1) and the velocity estimate (2, 3).
-    """
+@numba.njit(cache=True, inline="always")
+def _observe(ws, idx, out):
+    """Encoder angles, filtered velocity, noisy pressures [kPa], reference and error into ``out``."""
+    d_addr = idx[IDX_DATA]
+    qpos = _field(d_addr, idx[IDX_OFF_QPOS], idx[IDX_NQ])
+    act = _field(d_addr, idx[IDX_OFF_ACT], idx[IDX_NA])
+    resolution, period = ws[WS_RESOLUTION], ws[WS_PERIOD]
     for j in range(2):
-        q = round(qpos[qpos_adr[j]] / resolution) * resolution
-        raw = (q - filt[j]) / period
-        filt[2 + j] += alpha * (raw - filt[2 + j])
-        filt[j] = q
-        obs[j] = q
-        obs[2 + j] = filt[2 + j]
+        q = round(qpos[idx[IDX_QPOS + j]] / resolution) * resolution
+        raw = (q - ws[WS_ENCODER + j]) / period
+        ws[WS_VELOCITY + j] += ws[WS_ALPHA] * (raw - ws[WS_VELOCITY + j])
+        ws[WS_ENCODER + j] = q
+        out[j] = q
+        out[2 + j] = ws[WS_VELOCITY + j]
+    noise = idx[IDX_NOISE] + 4 * int(ws[WS_NOISE_ROW])
+    ws[WS_NOISE_ROW] += 1
     for k in range(4):
-        obs[4 + k] = (act[pressure_adr[k]] + noise[k]) / 1e3
-    if task != TASK_FREE:
-        reference(task, t, amps, freqs, phases, target, obs[8:10])
-        obs[10] = obs[8] - obs[0]
-        obs[11] = obs[9] - obs[1]
+        out[4 + k] = (act[idx[IDX_PRESSURE + k]] + ws[noise + k]) / 1e3
+    if idx[IDX_TASK] != TASK_FREE:
+        reference(ws[WS_STEP] * period, ws, idx, out[8:10])
+        out[10] = out[8] - out[0]
+        out[11] = out[9] - out[1]
+
+
+@numba.njit(cache=True, inline="always")
+def _state(ws, idx, out):
+    """The state vector in ``read_state`` order into ``out``."""
+    d_addr = idx[IDX_DATA]
+    qpos = _field(d_addr, idx[IDX_OFF_QPOS], idx[IDX_NQ])
+    qvel = _field(d_addr, idx[IDX_OFF_QVEL], idx[IDX_NV])
+    act = _field(d_addr, idx[IDX_OFF_ACT], idx[IDX_NA])
+    ctrl = _field(d_addr, idx[IDX_OFF_CTRL], idx[IDX_NU])
+    rows = ws[idx[IDX_ROWS]:idx[IDX_NOISE]]
+    _state_vector(rows, idx[IDX_ADDRESSES:IDX_SIZE], qpos, qvel, act, ctrl, out)
+
+
+@numba.njit(cache=True, inline="always")
+def _split(buffer):
+    return buffer[:IDX_SIZE].view(np.int64), buffer[IDX_SIZE:]
 
 
 @numba.njit(cache=True)
-def advance(m_addr, d_addr, substeps, action, low, high, ctrl, applied):
-    """Clip ``action`` into [low, high] as the valves saturate, apply it, step the physics.
+def env_reset(buffer, out):
+    """Fill ``out`` (layout of :func:`out_layout`) for the state just after a reset; no physics."""
+    idx, ws = _split(buffer)
+    _observe(ws, idx, out)
+    _state(ws, idx, out[idx[IDX_NOBS] + idx[IDX_NU] + 3:])
 
-    Returns -1 if the action holds a NaN or infinity (nothing applied), else the number
-    of clipped entries.
+
+_STEP_SIGNATURES = [numba.int64(numba.types.Array(dtype, 1, "C"), numba.float64[::1], numba.float64[::1])
+                    for dtype in (numba.float64, numba.float32)]
+
+
+@numba.njit(_STEP_SIGNATURES, cache=True)
+def env_step(action, buffer, out):
+    """One env step: clip ``action`` [V] as the valves saturate, apply it, run the substeps, sense.
+
+    Fills ``out`` (layout of :func:`out_layout`): observation, applied voltages, true
+    tracking error [rad], reward, and the state vector in ``read_state`` order. Returns the
+    number of clipped entries, or a negative code with nothing changed:
+    ``NONFINITE_ACTION``, ``WRONG_SIZE``, or ``NOISE_EXHAUSTED`` (refill the noise, call again).
+    ``action`` must be a C-contiguous float64 or float32 vector (anything else is a TypeError).
     """
-    clipped = 0
-    for i in range(action.size):
+    idx, ws = _split(buffer)
+    nobs, nu = idx[IDX_NOBS], idx[IDX_NU]
+    if action.size != nu:
+        return WRONG_SIZE
+    for i in range(nu):
         if not math.isfinite(action[i]):
-            return -1
-    for i in range(action.size):
-        u = min(max(action[i], low[i]), high[i])
-        clipped += u != action[i]
-        applied[i] = u
-        ctrl[i] = u
-    step_physics(m_addr, d_addr, substeps)
-    return clipped
-
-
-@numba.njit(cache=True)
-def reward(task, qpos, qpos_adr, obs, applied, u_mid, u_half, effort_weight, error):
-    """Tracking reward from the true angles: -(|e|^2) - effort_weight * mean(((u - mid) / half)^2)."""
-    if task == TASK_FREE:
-        return 0.0
+            return NONFINITE_ACTION
+    if ws[WS_NOISE_ROW] >= NOISE_BLOCK:
+        return NOISE_EXHAUSTED
+    ctrl = _field(idx[IDX_DATA], idx[IDX_OFF_CTRL], nu)
+    clipped = 0
     effort = 0.0
-    for i in range(applied.size):
-        x = (applied[i] - u_mid[i]) / u_half[i]
+    for i in range(nu):
+        a = float(action[i])
+        u = min(max(a, ws[WS_LOW + i]), ws[WS_HIGH + i])
+        clipped += u != a
+        ctrl[i] = u
+        out[nobs + i] = u
+        x = (u - ws[WS_MID + i]) / ws[WS_HALF + i]
         effort += x * x
-    effort /= applied.size
-    squared = 0.0
-    for j in range(2):
-        error[j] = obs[8 + j] - qpos[qpos_adr[j]]
-        squared += error[j] * error[j]
-    return -squared - effort_weight * effort
-
-
-def warm_up() -> None:
-    """Compile (or load from cache) every kernel with the env's argument types."""
-    f = np.zeros(4)
-    i = np.zeros(4, dtype=np.int64)
-    grid = np.zeros((2, 1))
-    obs = np.zeros(12)
-    reference(0, 0.0, grid, grid, grid, f[:2], obs[:2])
-    sense(f, f, i[:2], i, 0.1, f.copy(), 0.5, 0.003, f, 0, 0.0, grid, grid, grid, f[:2], obs)
-    reward(0, f, i[:2], obs, f[:2], f[:2], np.ones(2), 0.01, f[:2].copy())
+    step_physics(idx[IDX_MODEL], idx[IDX_DATA], idx[IDX_SUBSTEPS])
+    ws[WS_STEP] += 1
+    _observe(ws, idx, out)
+    reward = 0.0
+    error = nobs + nu
+    if idx[IDX_TASK] != TASK_FREE:
+        qpos = _field(idx[IDX_DATA], idx[IDX_OFF_QPOS], idx[IDX_NQ])
+        squared = 0.0
+        for j in range(2):
+            e = out[8 + j] - qpos[idx[IDX_QPOS + j]]  # the true error, not the encoder's
+            out[error + j] = e
+            squared += e * e
+        reward = -squared - ws[WS_EFFORT] * effort / nu
+    else:
+        out[error] = out[error + 1] = 0.0
+    out[error + 2] = reward
+    _state(ws, idx, out[error + 3:])
+    return clipped

@@ -14,10 +14,11 @@ from gymnasium import spaces
 import pamarm
 from pamarm import randomisation
 from pamarm.envs import kernels
-from pamarm.model import model_params
+from pamarm.model import StateLayout, StateView, model_params, state_index
 
 TASKS = ("track", "reach", "free")
 _BAND = (0.025, 0.2)  # Hz: the seed 000 arm's rehabilitation band
+_env_step = kernels.env_step
 
 
 class PamArmEnv(gym.Env):
@@ -58,8 +59,20 @@ class PamArmEnv(gym.Env):
     | 8, 9 | r1, r2 (``track``, ``reach``) | rad | the reference (``track``) or the target (``reach``) |
     | 10, 11 | e1, e2 (``track``, ``reach``) | rad | r - measured q |
 
-    ``info`` carries the noise-free state under ``pamarm.read_state``'s names (SI units)
-    in ``info["state"]``, so estimators can be studied against the truth.
+    ## Info
+
+    | key | when | what |
+    |---|---|---|
+    | ``state`` | reset, step | the noise-free state, ``pamarm.read_state``'s names and SI units (below) |
+    | ``action_clipped`` | step | True when a voltage was outside the action range |
+    | ``tracking_error`` | step (``track``, ``reach``) | r - true q [rad], the error the reward uses |
+    | ``randomised``, ``params`` | reset | the drawn parameters, and the whole parameter set |
+
+    ``info["state"]`` lets estimators be studied against the truth. It is a read-only
+    mapping (``pamarm.StateView``) over the vector the compiled step wrote, so no dict is
+    built per step: ``info["state"]["q1"]`` is a float, ``dict(info["state"])`` equals
+    ``read_state``'s dict and ``.vector`` is the raw vector. Its ``u1 u2`` (``u1a ...``)
+    are the applied, clipped voltages.
 
     ## Rewards
 
@@ -159,14 +172,9 @@ class PamArmEnv(gym.Env):
         self.metadata = {**self.metadata, "render_fps": 1.0 / self.period}
         low, high = self.model.actuator_ctrlrange[:, 0], self.model.actuator_ctrlrange[:, 1]
         self.action_space = spaces.Box(low.astype(np.float32), high.astype(np.float32), dtype=np.float32)
-        self._u_mid, self._u_half = (low + high) / 2, (high - low) / 2
-        self._low, self._high = low.astype(np.float64), high.astype(np.float64)
         self._task_code = TASKS.index(task)
         self._alpha = self.period / (self.velocity_filter + self.period)
-        self._amps = self._freqs = self._phases = np.zeros((2, self.reference_terms))
-        self._target = np.zeros(2)
-        kernels.warm_up()
-        n_obs = 8 if task == "free" else 12
+        n_obs = self._workspace.idx[kernels.IDX_NOBS]
         self.observation_space = spaces.Box(-np.inf, np.inf, shape=(n_obs,), dtype=np.float64)
         self._drawn: dict[str, float] = {}
 
@@ -177,34 +185,43 @@ class PamArmEnv(gym.Env):
         self.params = model_params(self.model)["values"]
         self.period = self.params["sample_period"]
         self.substeps = round(self.period / self.model.opt.timestep)
-        self._pressure_adr = np.array([adr for *_, adr in pamarm.model._muscle_index(self.model)], dtype=np.int64)
-        self._qpos_adr = np.array([self.model.jnt_qposadr[self.model.joint(j).id] for j in pamarm.model.JOINTS],
-                                  dtype=np.int64)
+        index = state_index(self.model)
+        self._qpos_adr = index.qpos
+        if not hasattr(self, "_workspace"):
+            self._workspace = kernels.Workspace(self.reference_terms, 8 if self.task == "free" else 12,
+                                                TASKS.index(self.task))
+        self._workspace.attach(self.model, self.data, self.substeps, index.rows, index.addresses)
+        self._buffer, self._ws, self._idx = self._workspace.buffer, self._workspace.ws, self._workspace.idx
+        n_obs = self._idx[kernels.IDX_NOBS]
+        self._obs, self._applied, self._error, self._reward, state_at = kernels.out_layout(n_obs, self.model.nu)
+        self._state_layout = StateLayout.at(index.names, state_at)
+        self._out_size = state_at + len(index.names)
+        # everything step() reads, in one attribute: each attribute lookup costs as much as a numpy slice
+        self._step_plan = (self._buffer, self._out_size, self._state_layout, self._obs, self._error, self._reward,
+                           self.task != "free", self.render_mode == "human")
         if self._renderer is not None:  # the old renderer holds the old model
             self._renderer.close()
             self._renderer = None
 
+    @property
+    def steps_taken(self) -> int:
+        """Control steps since the last reset."""
+        return int(self._ws[kernels.WS_STEP])
+
+    @property
+    def time(self) -> float:
+        """Simulated time [s] since the last reset, at the control period."""
+        return self.steps_taken * self.period
+
     def _reference_at(self, step: int) -> np.ndarray:
         """The reference [rad] (``track``) or target (``reach``) at step ``step``."""
         out = np.zeros(2)
-        kernels.reference(self._task_code, step * self.period, self._amps, self._freqs, self._phases,
-                          self._target, out)
+        kernels.reference(step * self.period, self._ws, self._idx, out)
         return out
 
-    def _noise(self) -> np.ndarray:
-        """The next four pressure-sensor noise samples [Pa], drawn in blocks from ``np_random``."""
-        if self._noise_next >= len(self._noise_block):
-            self._noise_block = self.np_random.normal(0.0, self.pressure_noise, size=(4096, 4))
-            self._noise_next = 0
-        self._noise_next += 1
-        return self._noise_block[self._noise_next - 1]
-
-    def _measure(self) -> np.ndarray:
-        obs = np.empty(self.observation_space.shape[0])
-        kernels.sense(self.data.qpos, self.data.act, self._qpos_adr, self._pressure_adr, self.encoder_resolution,
-                      self._filter, self._alpha, self.period, self._noise(), self._task_code, self._step * self.period,
-                      self._amps, self._freqs, self._phases, self._target, obs)
-        return obs
+    def _draw_noise(self) -> None:
+        """The next block of pressure-sensor noise [Pa], drawn from ``np_random``."""
+        self._workspace.set_noise(self.np_random.normal(0.0, self.pressure_noise, size=(kernels.NOISE_BLOCK, 4)))
 
     # --- gymnasium API -------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict | None = None):
@@ -214,45 +231,49 @@ class PamArmEnv(gym.Env):
             self._drawn = randomisation.draw(self.profile, self.np_random, ranges, base=self.overrides)
             self._build({**self.overrides, **self._drawn})
         pamarm.reset_data(self.model, self.data)
-        self._step = 0
         amplitude = self.reference_amplitude
-        self._target = self.np_random.uniform(-amplitude, amplitude, size=2)
-        self._freqs = self.np_random.uniform(*_BAND, size=(2, self.reference_terms))
-        self._phases = self.np_random.uniform(0, 2 * np.pi, size=(2, self.reference_terms))
+        target = self.np_random.uniform(-amplitude, amplitude, size=2)
+        freqs = self.np_random.uniform(*_BAND, size=(2, self.reference_terms))
+        phases = self.np_random.uniform(0, 2 * np.pi, size=(2, self.reference_terms))
         weights = self.np_random.uniform(0.5, 1.0, size=(2, self.reference_terms))
-        self._amps = 0.5 * amplitude * weights / weights.sum(axis=1, keepdims=True)  # |r| <= amplitude
+        amps = 0.5 * amplitude * weights / weights.sum(axis=1, keepdims=True)  # |r| <= amplitude
         q0 = np.round(self.data.qpos[self._qpos_adr] / self.encoder_resolution) * self.encoder_resolution
-        self._filter = np.concatenate([q0, np.zeros(2)])  # last encoder angles, velocity estimate
-        self._noise_block, self._noise_next = np.empty((0, 4)), 0
-        observation = self._measure()
-        info = {"state": pamarm.read_state(self.model, self.data), "randomised": dict(self._drawn),
-                "params": dict(self.params)}
+        low, high = self.model.actuator_ctrlrange[:, 0], self.model.actuator_ctrlrange[:, 1]
+        self._workspace.set_episode(self.encoder_resolution, self._alpha, self.period, self.effort_weight, low, high,
+                                    target, amps, freqs, phases, encoder=q0)
+        self._draw_noise()
+        out = np.empty(self._out_size)
+        kernels.env_reset(self._buffer, out)
+        info = {"state": StateView(out, self._state_layout), "randomised": dict(self._drawn), "params": dict(self.params)}
         if self.render_mode == "human":
             self.render()
-        return observation, info
+        return out[self._obs], info
 
     def step(self, action):
-        action = np.asarray(action, dtype=np.float64).reshape(-1)
-        if action.shape != (self.model.nu,):
-            raise ValueError(f"action must have shape ({self.model.nu},), got {action.shape}")
-        applied = np.empty(self.model.nu)
-        clipped = kernels.advance(self.model._address, self.data._address, self.substeps, action, self._low,
-                                  self._high, self.data.ctrl, applied)
+        buffer, size, state_layout, obs, error, reward, tracking, human = self._step_plan
+        out = np.empty(size)
+        try:
+            clipped = _env_step(action, buffer, out)
+        except TypeError:  # not a contiguous float64 or float32 vector
+            action = np.ascontiguousarray(action, dtype=np.float64).reshape(-1)
+            clipped = _env_step(action, buffer, out)
         if clipped < 0:
-            raise ValueError(f"action contains NaN or infinite voltages: {action.tolist()}")
-        self._step += 1
-        observation = self._measure()
-        info = {"state": pamarm.read_state(self.model, self.data), "action_clipped": clipped > 0,
-                "action_applied": applied}
-        reward = 0.0
-        if self.task != "free":
-            error = np.zeros(2)
-            reward = float(kernels.reward(self._task_code, self.data.qpos, self._qpos_adr, observation, applied,
-                                          self._u_mid, self._u_half, self.effort_weight, error))
-            info["tracking_error"] = error
-        if self.render_mode == "human":
+            clipped = self._step_failed(clipped, action, out)
+        info = {"state": StateView(out, state_layout), "action_clipped": clipped > 0}
+        if tracking:
+            info["tracking_error"] = out[error]
+        if human:
             self.render()
-        return observation, reward, False, False, info
+        return out[obs], out.item(reward), False, False, info
+
+    def _step_failed(self, code: int, action: np.ndarray, out: np.ndarray) -> int:
+        """Raise for a bad action; refill the noise block and step again when it ran out."""
+        if code == kernels.WRONG_SIZE:
+            raise ValueError(f"action must have shape ({self.model.nu},), got {np.shape(action)}")
+        if code == kernels.NONFINITE_ACTION:
+            raise ValueError(f"action contains NaN or infinite voltages: {np.asarray(action).tolist()}")
+        self._draw_noise()
+        return _env_step(action, self._buffer, out)
 
     def render(self):
         if self.render_mode is None:

@@ -53,7 +53,7 @@ class RerunRecorder(gym.Wrapper):
     def _log_step(self, observation, action=None, reward=None) -> None:
         rr, base = self._rr, self.env.unwrapped
         self.rec.set_time("episode", sequence=self.episode)
-        self.rec.set_time("sim_time", duration=base._step * base.period)
+        self.rec.set_time("sim_time", duration=base.time)
         self._log_arm()
         for j in range(2):
             self.rec.log(f"signals/angle/q{j + 1}", rr.Scalars(math.degrees(observation[j])))

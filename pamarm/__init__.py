@@ -5,11 +5,11 @@ registers the gymnasium environment ``pamarm/PamArm-v0``.
 """
 
 from pamarm import callbacks as _callbacks
-from pamarm.model import load_model, model_params, read_state, reset_data
+from pamarm.model import StateView, load_model, model_params, read_state, reset_data
 from pamarm.profiles import PROFILES
 
 __version__ = "0.1.0"
-__all__ = ["PROFILES", "__version__", "load_model", "model_params", "read_state", "reset_data"]
+__all__ = ["PROFILES", "StateView", "__version__", "load_model", "model_params", "read_state", "reset_data"]
 
 _callbacks.install()
 

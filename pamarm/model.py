@@ -13,7 +13,8 @@ from __future__ import annotations
 import json
 import math
 import weakref
-from typing import Any
+from collections.abc import Mapping
+from typing import Any, NamedTuple
 
 import mujoco
 import numba
@@ -230,10 +231,11 @@ class _StateIndex:
         self.qpos = np.array([model.jnt_qposadr[j] for j in joints], dtype=np.int64)
         self.qvel = np.array([model.jnt_dofadr[j] for j in joints], dtype=np.int64)
         rows = _muscle_index(model)
-        self.rows = np.array([model.actuator_user[act] for _, act, _, _ in rows])
+        self.rows = np.concatenate([model.actuator_user[act] for _, act, _, _ in rows])  # flat, muscle by muscle
         self.muscle = np.array([j for _, _, j, _ in rows], dtype=np.int64)
         self.joint = np.array([int(name[0]) - 1 for name, *_ in rows], dtype=np.int64)
         self.act = np.array([adr for *_, adr in rows], dtype=np.int64)
+        self.addresses = np.concatenate([self.qpos, self.qvel, self.act, self.muscle, self.joint])
         self.inputs = ("u1", "u2") if model.nu == 2 else tuple(f"u{m}" for m in MUSCLES)
         self.names = (*_STATE_NAMES, *self.inputs)
 
@@ -241,20 +243,32 @@ class _StateIndex:
 _STATE_INDEX: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
+# Layout of the ``addresses`` vector _state_vector reads (_StateIndex.addresses).
+ADR_QPOS, ADR_QVEL, ADR_ACT, ADR_MUSCLE, ADR_JOINT, ADR_SIZE = 0, 2, 4, 8, 12, 16
+
+
 @numba.njit(cache=True)
-def _state_vector(rows, muscle_index, joint, qpos_adr, qvel_adr, act_adr, qpos, qvel, act, ctrl, out):
-    """Fill ``out`` in ``_STATE_NAMES`` order, the voltages last."""
-    out[0] = qpos[qpos_adr[0]]
-    out[1] = qpos[qpos_adr[1]]
-    out[2] = qvel[qvel_adr[0]]
-    out[3] = qvel[qvel_adr[1]]
+def _state_vector(rows, addresses, qpos, qvel, act, ctrl, out):
+    """Fill ``out`` in ``_STATE_NAMES`` order, the voltages last.
+
+    ``rows`` holds the four muscles' parameter rows one after the other, and ``addresses``
+    the joints' qpos and qvel addresses, the muscles' act addresses, their index within
+    their actuator and their joint (``ADR_*`` layout): two flat arrays, because slices and
+    reshapes cost more here than the arithmetic.
+    """
+    nuser = rows.size // 4
+    out[0] = qpos[addresses[ADR_QPOS]]
+    out[1] = qpos[addresses[ADR_QPOS + 1]]
+    out[2] = qvel[addresses[ADR_QVEL]]
+    out[3] = qvel[addresses[ADR_QVEL + 1]]
     for k in range(4):
-        p = act[act_adr[k]]
-        z = act[act_adr[k] + 1]
-        eps = muscle.contraction(rows[k], muscle_index[k], out[joint[k]])
+        prm = rows[k * nuser:(k + 1) * nuser]
+        p = act[addresses[ADR_ACT + k]]
+        z = act[addresses[ADR_ACT + k] + 1]
+        eps = muscle.contraction(prm, addresses[ADR_MUSCLE + k], out[addresses[ADR_JOINT + k]])
         out[4 + 4 * k] = p
-        out[5 + 4 * k] = muscle.length(rows[k], eps)
-        out[6 + 4 * k] = muscle.tension(rows[k], p, z, eps)
+        out[5 + 4 * k] = muscle.length(prm, eps)
+        out[6 + 4 * k] = muscle.tension(prm, p, z, eps)
         out[7 + 4 * k] = z
     out[20] = out[4] - out[8]
     out[21] = out[12] - out[16]
@@ -266,6 +280,68 @@ _STATE_NAMES = ("q1", "q2", "qd1", "qd2",
                 *(f"{kind}{m}" for m in MUSCLES for kind in ("p", "L", "F", "z")), "dp1", "dp2")
 
 
+def state_index(model: mujoco.MjModel) -> _StateIndex:
+    """Where the state's quantities sit in ``model`` (built once per model, then cached)."""
+    index = _STATE_INDEX.get(model)
+    if index is None:
+        index = _STATE_INDEX[model] = _StateIndex(model)
+    return index
+
+
+class StateLayout(NamedTuple):
+    """Where a state vector sits in a buffer: its ``names``, first index ``start``, each name's index."""
+
+    names: tuple[str, ...]
+    start: int
+    positions: dict[str, int]
+
+    @classmethod
+    def at(cls, names: tuple[str, ...], start: int = 0) -> StateLayout:
+        return cls(names, start, {name: start + i for i, name in enumerate(names)})
+
+
+class StateView(Mapping):
+    """A read-only mapping from ``read_state``'s names to the values [SI] of one state vector.
+
+    The env hands one out per step in ``info["state"]``: a view over the state vector its
+    compiled step already wrote into ``buffer`` (where ``layout`` says), so no dict of 26
+    floats is built per step. ``dict(view)`` gives what ``read_state`` returns, and
+    ``view.vector`` the float64 vector in name order.
+    """
+
+    __slots__ = ("_buffer", "_layout")
+
+    def __init__(self, buffer: np.ndarray, layout: StateLayout):
+        self._buffer, self._layout = buffer, layout
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        return self._layout.names
+
+    @property
+    def vector(self) -> np.ndarray:
+        start = self._layout.start
+        return self._buffer[start:start + len(self._layout.names)]
+
+    def __getitem__(self, name: str) -> float:
+        try:
+            return float(self._buffer[self._layout.positions[name]])
+        except KeyError:
+            raise KeyError(f"{name!r} is not a state name; the names are {', '.join(self.names)}") from None
+
+    def __iter__(self):
+        return iter(self._layout.names)
+
+    def __len__(self) -> int:
+        return len(self._layout.names)
+
+    def __contains__(self, name: object) -> bool:
+        return name in self._layout.positions
+
+    def __repr__(self) -> str:
+        return f"StateView({dict(self)!r})"
+
+
 def read_state(model: mujoco.MjModel, data: mujoco.MjData) -> dict[str, float]:
     """The arm's state under the trace column names, SI units.
 
@@ -274,10 +350,7 @@ def read_state(model: mujoco.MjModel, data: mujoco.MjData) -> dict[str, float]:
     the per-joint command mode, ``u1a u1b u2a u2b`` per muscle) [V], and for each muscle its
     length ``L1a ...`` [m], tension ``F1a ...`` [N] and Bouc-Wen state ``z1a ...`` [-].
     """
-    index = _STATE_INDEX.get(model)
-    if index is None:
-        index = _STATE_INDEX[model] = _StateIndex(model)
+    index = state_index(model)
     out = np.empty(len(index.names))
-    _state_vector(index.rows, index.muscle, index.joint, index.qpos, index.qvel, index.act,
-                  data.qpos, data.qvel, data.act, data.ctrl, out)
+    _state_vector(index.rows, index.addresses, data.qpos, data.qvel, data.act, data.ctrl, out)
     return dict(zip(index.names, out.tolist(), strict=True))

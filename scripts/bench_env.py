@@ -3,7 +3,9 @@
     python scripts/bench_env.py [--steps N] [--repeats R]
 
 Also splits the env's step into physics (mj_step for the substeps) and the env's own work
-(sensors, reward, info), the "overhead" the issue bounds at 25 % of the physics time.
+(action check, sensors, reward, state, info), the "overhead" the issue bounds at 25 % of the
+physics time: measured on the env's own step (unwrapped) and through gymnasium.make, whose
+three wrappers (PassiveEnvChecker, OrderEnforcing, TimeLimit) add their own Python calls.
 """
 
 from __future__ import annotations
@@ -17,7 +19,7 @@ from pamarm.benchmarks import env_benchmark, machine
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--steps", type=int, default=20_000)
-    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--repeats", type=int, default=10)
     args = parser.parse_args()
     r = env_benchmark(args.steps, args.repeats)
     print(f"machine: {machine()}")
@@ -25,9 +27,11 @@ def main() -> None:
     print("|---|---:|")
     print(f"| pamarm/PamArm-v0 (festo, track) | {r['pamarm_steps_per_s']:,.0f} |")
     print(f"| Reacher-v5 | {r['reacher_steps_per_s']:,.0f} |")
+    print(f"| pamarm/PamArm-v0 unwrapped (its own step) | {r['unwrapped_steps_per_s']:,.0f} |")
     print(f"| pamarm physics alone (3 mj_step per env step) | {r['physics_steps_per_s']:,.0f} |")
-    print(f"\nratio pamarm / Reacher-v5: {r['ratio']:.2f} (target >= 1.0); "
-          f"env overhead: {100 * r['overhead']:.0f} % of its physics time (target <= 25 %)")
+    print(f"\nratio pamarm / Reacher-v5: {r['ratio']:.2f} (target >= 1.0); env overhead: "
+          f"{100 * r['overhead']:.0f} % of its {r['physics_us']:.2f} us of physics per step (target <= 25 %), "
+          f"{100 * r['overhead_wrapped']:.0f} % through gymnasium.make")
 
 
 if __name__ == "__main__":

@@ -11,7 +11,7 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import pamarm
-from pamarm.envs import ENV_ID, PamArmEnv
+from pamarm.envs import ENV_ID, PamArmEnv, kernels
 
 
 def _rollout(env: gym.Env, seed: int, steps: int = 200) -> tuple[np.ndarray, np.ndarray]:
@@ -51,6 +51,7 @@ def test_spaces_and_time_limit():
         assert not terminated
         steps += 1
     assert steps == 100
+    assert env.unwrapped.steps_taken == 100 and env.unwrapped.time == pytest.approx(0.3)
     muscle = gym.make(ENV_ID, command="muscle", profile="anh")
     assert muscle.action_space.shape == (4,) and muscle.action_space.low.tolist() == [0, 0, 0, 0]
 
@@ -62,6 +63,54 @@ def test_same_seed_same_episode_bit_for_bit():
     c = _rollout(env, seed=12)
     assert np.array_equal(a[0], b[0]) and np.array_equal(a[1], b[1])
     assert not np.array_equal(a[0], c[0])
+
+
+def test_long_episodes_stay_deterministic_across_noise_blocks():
+    # more steps than one block of pressure noise, so the block is refilled mid-episode
+    env = PamArmEnv(episode_seconds=30.0)
+    steps = kernels.NOISE_BLOCK + 300
+    a = _rollout(env, seed=4, steps=steps)
+    b = _rollout(env, seed=4, steps=steps)
+    assert np.array_equal(a[0], b[0]) and np.array_equal(a[1], b[1])
+    assert np.all(np.isfinite(a[0]))
+    noise = a[0][kernels.NOISE_BLOCK - 5:kernels.NOISE_BLOCK + 5, 4:8]
+    assert np.all(np.abs(np.diff(noise, axis=0)) > 0)  # fresh noise on either side of the refill
+
+
+def test_info_state_is_read_state_as_a_mapping():
+    env = PamArmEnv(command="muscle")
+    _, info = env.reset(seed=0)
+    assert dict(info["state"]) == pamarm.read_state(env.model, env.data)
+    for _ in range(50):
+        _, _, _, _, info = env.step(np.array([6.0, 2.0, 3.0, 7.0]))
+    state = info["state"]
+    assert isinstance(state, pamarm.StateView)
+    truth = pamarm.read_state(env.model, env.data)
+    assert dict(state) == truth and list(state) == list(truth) and len(state) == len(truth)
+    assert "F1a" in state and "nope" not in state and state.vector.tolist() == list(truth.values())
+    with pytest.raises(KeyError, match="'nope' is not a state name"):
+        state["nope"]
+    env.step(np.zeros(4))
+    assert dict(state) == truth  # a step's view keeps that step's values
+
+
+def test_action_types_all_step_alike():
+    def run(make_action):
+        env = PamArmEnv()
+        env.reset(seed=2)
+        return [env.step(make_action(k))[0] for k in range(30)]
+
+    voltages = [np.array([np.sin(k / 5) * 8, -4.0 + k / 10]) for k in range(30)]
+    reference = run(lambda k: voltages[k].astype(np.float32))
+    for convert in (lambda v: v.astype(np.float32).astype(np.float64), lambda v: v.astype(np.float32).tolist(),
+                    lambda v: np.repeat(v.astype(np.float32), 2)[::2], lambda v: v.astype(np.float32)[None, :]):
+        assert np.array_equal(run(lambda k, c=convert: c(voltages[k])), reference)
+    env = PamArmEnv()
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match=r"action must have shape \(2,\), got \(3,\)"):
+        env.step(np.zeros(3))
+    with pytest.raises(ValueError, match="action contains NaN"):
+        env.step([0.0, float("nan")])
 
 
 def test_randomised_parameters_are_drawn_per_reset_and_reported():
@@ -83,7 +132,7 @@ def test_nan_action_raises_and_out_of_range_action_is_clipped_and_flagged():
     with pytest.raises(ValueError, match="action contains NaN or infinite"):
         env.step(np.array([0.0, np.inf], np.float32))
     _, _, _, _, info = env.step(np.array([25.0, -3.0], np.float32))
-    assert info["action_clipped"] and info["action_applied"].tolist() == [10.0, -3.0]
+    assert info["action_clipped"] and [info["state"]["u1"], info["state"]["u2"]] == [10.0, -3.0]
     _, _, _, _, info = env.step(np.array([2.0, -3.0], np.float32))
     assert not info["action_clipped"]
 
