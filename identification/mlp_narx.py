@@ -21,6 +21,7 @@ NONLINEARITIES = {"sigmoid": networks.SIGMOID, "wavelet": networks.WAVELET}
 FOCUSES = ("prediction", "simulation")
 #: A free run whose normalised output leaves [-LIMIT, LIMIT] is declared diverged.
 LIMIT = 1e3
+_NO_VECTOR = np.empty(0)
 
 
 class MlpNarx(NarxEstimator):
@@ -80,16 +81,18 @@ class MlpNarx(NarxEstimator):
         theta = self._initial(X, target)
         self.history_: list[float] = []
         warm_start = max(3, int(self.max_iter) // 4) if self.focus == "simulation" else int(self.max_iter)
-        theta = self._levenberg_marquardt(theta, lambda th, jac: self._one_step_residual(th, X, target, jac),
-                                          warm_start)
+        theta = self._levenberg_marquardt(theta, lambda th, jac, worse_than=np.inf: self._one_step_residual(
+            th, X, target, jac), warm_start)
         if self.focus == "simulation":
-            free_run = lambda th, jac: self._free_run_residual(th, un, yn, jac)  # noqa: E731
-            if not np.all(np.isfinite(free_run(theta, False)[0])):
+            free_run = lambda th, jac, worse_than=np.inf: self._free_run_residual(th, un, yn, jac, worse_than)  # noqa: E731
+            start = free_run(theta, True)
+            if not np.all(np.isfinite(start[0])):
                 # The one-step optimum runs away when fed its own outputs (common with smooth,
                 # finely sampled data): start the free-run stage from its linear part, made stable.
                 theta = self._silenced(theta, X.shape[1])
-            if np.all(np.isfinite(free_run(theta, False)[0])):
-                theta = self._levenberg_marquardt(theta, free_run, int(self.max_iter))
+                start = free_run(theta, True)
+            if np.all(np.isfinite(start[0])):
+                theta = self._levenberg_marquardt(theta, free_run, int(self.max_iter), start)
             else:
                 warnings.warn("no stable free run to start the simulation focus from; the model keeps its "
                               "prediction-focus parameters", RuntimeWarning, stacklevel=2)
@@ -144,7 +147,11 @@ class MlpNarx(NarxEstimator):
         networks.one_step(self._kind, theta, X, X.shape[1], self._n, want_jacobian, out, jacobian)
         return target - out, jacobian
 
-    def _free_run_residual(self, theta, un, yn, want_jacobian):
+    def _free_run_residual(self, theta, un, yn, want_jacobian, worse_than=np.inf):
+        """Free-run residual (inf where the run diverged) and, if asked, its Jacobian.
+
+        A run whose squared error passes ``worse_than`` is abandoned and reported as inf.
+        """
         o = self.orders_
         out = np.empty(len(yn))
         rows = len(yn) - o.max_lag
@@ -152,29 +159,36 @@ class MlpNarx(NarxEstimator):
         cached = self.__dict__.get("_input_regressors")
         if cached is None or cached[0] is not un:
             cached = self._input_regressors = (un, networks.input_regressors(un, o.nb, o.nk))
+        target = yn[o.max_lag:]
+        abort_above = worse_than * (1 + 1e-9) if np.isfinite(worse_than) else np.inf  # margin: never abort a winner
         diverged = networks.free_run(self._kind, theta, cached[1], yn[:o.max_lag], o.na, o.max_lag, self._n,
-                                     want_jacobian, LIMIT, out, jacobian)
-        residual = yn[o.max_lag:] - out[o.max_lag:]
-        if diverged >= 0:
-            residual = np.full(rows, np.inf)
-        return residual, jacobian
+                                     want_jacobian, LIMIT, out, jacobian, target if np.isfinite(abort_above) else
+                                     _NO_VECTOR, abort_above)
+        if diverged != -1:
+            return np.full(rows, np.inf), jacobian
+        return target - out[o.max_lag:], jacobian
 
-    def _levenberg_marquardt(self, theta, residual_fn, iterations: int):
+    def _levenberg_marquardt(self, theta, residual_fn, iterations: int, start=None):
         """Levenberg-Marquardt with Marquardt's diagonal scaling and Nielsen's damping update.
 
-        Candidates are evaluated with their Jacobian, so an accepted step needs no second
-        evaluation; the gain ratio (actual over predicted decrease) steers the damping.
+        ``residual_fn(theta, want_jacobian, worse_than)`` gives the residual and Jacobian; it
+        may give up on a candidate whose squared error passes ``worse_than`` (residual inf).
+        ``start`` is the first evaluation, if already made. Candidates are evaluated with
+        their Jacobian, so an accepted step needs no second evaluation, except in the last
+        iteration, whose Jacobian nothing would use. The gain ratio (actual over predicted
+        decrease) steers the damping.
         """
-        residual, jacobian = residual_fn(theta, True)
+        residual, jacobian = start if start is not None else residual_fn(theta, True)
         cost = float(residual @ residual)
         damping, growth = 1e-3, 2.0
-        for _ in range(iterations):
+        for iteration in range(iterations):
             if not np.isfinite(cost):
                 break
             jtj = jacobian.T @ jacobian
             gradient = jacobian.T @ residual
             diagonal = np.diag(jtj).copy()
             diagonal[diagonal <= 0] = 1.0
+            want_jacobian = iteration < iterations - 1
             improved = False
             for _attempt in range(12):
                 try:
@@ -184,7 +198,7 @@ class MlpNarx(NarxEstimator):
                     growth *= 2.0
                     continue
                 candidate = theta + step
-                new_residual, new_jacobian = residual_fn(candidate, True)
+                new_residual, new_jacobian = residual_fn(candidate, want_jacobian, cost)
                 new_cost = float(new_residual @ new_residual)
                 predicted = float(step @ (damping * diagonal * step + gradient))
                 if np.isfinite(new_cost) and new_cost < cost and predicted > 0:
@@ -215,7 +229,8 @@ class MlpNarx(NarxEstimator):
         out = np.empty(len(u))
         xu = networks.input_regressors(self.input_scaler_.forward(u), o.nb, o.nk)
         diverged = networks.free_run(self._kind, self.theta_, xu, self.output_scaler_.forward(y_init[:o.max_lag]),
-                                     o.na, o.max_lag, self._n, False, LIMIT, out, np.empty((1, 1)))
+                                     o.na, o.max_lag, self._n, False, LIMIT, out, np.empty((1, 1)), _NO_VECTOR,
+                                     np.inf)
         return self._finish_free_run(out, diverged, y_init)
 
     def predict(self, u, y, horizon: int = 1) -> np.ndarray:
@@ -238,6 +253,6 @@ class MlpNarx(NarxEstimator):
             start = t - horizon + 1 - o.max_lag
             window = np.empty(o.max_lag + horizon)
             networks.free_run(self._kind, self.theta_, xu[start:t + 1], yn[start:start + o.max_lag], o.na,
-                              o.max_lag, self._n, False, LIMIT, window, np.empty((1, 1)))
+                              o.max_lag, self._n, False, LIMIT, window, np.empty((1, 1)), _NO_VECTOR, np.inf)
             result[t] = self.output_scaler_.inverse(window[-1:])[0]
         return result

@@ -125,8 +125,11 @@ def one_step(kind, theta, X, p, n, want_jacobian, out, jacobian):
             out[t] = _value(kind, theta, X[t], p, n)
 
 
+ABORTED = -2  # free_run's return value when the running squared error passed ``abort_above``
+
+
 @numba.njit(cache=True, error_model="numpy")
-def free_run(kind, theta, xu, y_init, na, max_lag, n, want_jacobian, limit, out, jacobian):
+def free_run(kind, theta, xu, y_init, na, max_lag, n, want_jacobian, limit, out, jacobian, target, abort_above):
     """Simulate the normalised output ``out`` (len(xu)) with its own past fed back.
 
     ``xu`` holds the input regressors of every sample, already delayed
@@ -134,12 +137,18 @@ def free_run(kind, theta, xu, y_init, na, max_lag, n, want_jacobian, limit, out,
     ``want_jacobian``, row t - max_lag of ``jacobian`` is d out[t] / d theta. Returns the
     first index where |out| exceeded ``limit`` or turned non-finite (the run diverged;
     later outputs are NaN), else -1.
+
+    With a ``target`` (the measured outputs from ``max_lag`` on), the run stops early and
+    returns ``ABORTED`` once its running sum of squared errors passes ``abort_above``: a
+    fit's candidate step that is already worse than the current one need not be finished.
     """
     N = xu.shape[0]
     p = na + xu.shape[1]
     x = np.empty(p)
     grad_x = np.empty(p)
     n_theta = theta.size
+    checking = target.size > 0
+    squared = 0.0
     for t in range(max_lag):
         out[t] = y_init[t]
     for t in range(max_lag, N):
@@ -147,24 +156,25 @@ def free_run(kind, theta, xu, y_init, na, max_lag, n, want_jacobian, limit, out,
             x[i] = out[t - 1 - i]
         for j in range(xu.shape[1]):
             x[na + j] = xu[t, j]
-        if want_jacobian:
-            row = jacobian[t - max_lag]
-            f = _value_and_grad(kind, theta, x, p, n, row, grad_x)
-        else:
-            f = _value(kind, theta, x, p, n)
+        k = t - max_lag
+        f = _value_and_grad(kind, theta, x, p, n, jacobian[k], grad_x) if want_jacobian else _value(kind, theta, x, p, n)
         if not (abs(f) <= limit):
             for s in range(t, N):
                 out[s] = np.nan
             return t
         out[t] = f
+        if checking:
+            e = target[k] - f
+            squared += e * e
+            if squared > abort_above:
+                return ABORTED
         if want_jacobian:
             for i in range(na):
-                lag = t - 1 - i - max_lag
+                lag = k - 1 - i
                 if lag >= 0:
                     g = grad_x[i]
-                    previous = jacobian[lag]
-                    for q in range(n_theta):
-                        row[q] += g * previous[q]
+                    for q in range(n_theta):  # 2-D indexing: faster here than row views
+                        jacobian[k, q] += g * jacobian[lag, q]
     return -1
 
 

@@ -97,6 +97,23 @@ def test_free_run_jacobian_matches_finite_differences():
         assert np.allclose(numeric, jacobian[:, q], rtol=1e-4, atol=1e-7)
 
 
+def test_a_candidate_worse_than_the_current_fit_is_abandoned_but_a_better_one_is_not():
+    u, y = _arx_data(800)
+    model = MlpNarx(na=2, nb=2, nk=3, neurons=3, max_iter=5).fit(u, y)
+    un, yn = model.input_scaler_.forward(u[:, None]), model.output_scaler_.forward(y)
+    residual, _ = model._free_run_residual(model.theta_, un, yn, False)
+    cost = float(residual @ residual)
+    kept, _ = model._free_run_residual(model.theta_, un, yn, False, worse_than=cost)  # not worse: finished
+    assert np.array_equal(kept, residual)
+    abandoned, _ = model._free_run_residual(model.theta_, un, yn, False, worse_than=0.5 * cost)
+    assert np.all(np.isinf(abandoned))
+    out = np.empty(len(yn))
+    lag = model.max_lag_
+    code = networks.free_run(model._kind, model.theta_, networks.input_regressors(un, (2,), (3,)), yn[:lag], 2,
+                             lag, 3, False, 1e3, out, np.empty((1, 1)), yn[lag:], 1e-3 * cost)
+    assert code == networks.ABORTED
+
+
 def test_free_run_and_one_step_agree_where_they_must():
     u, y = _arx_data(2000, noise=0.01)
     model = MlpNarx(na=2, nb=3, nk=2, neurons=5).fit(u, y)
