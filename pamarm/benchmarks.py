@@ -151,7 +151,9 @@ def env_benchmark(steps: int = 20_000, repeats: int = 10) -> dict:
     is also timed unwrapped (its own ``step``, without gymnasium's three wrappers) and
     against its physics alone (``mj_step`` for the substeps of each env step, from Python),
     which gives its overhead: ``overhead`` for the env itself and ``overhead_wrapped``
-    through ``gymnasium.make``, each as a fraction of the physics time.
+    through ``gymnasium.make``, each as a fraction of the physics time. ``own_work_us`` is
+    the env's step with its physics skipped: the part of the overhead that is its own code
+    (the rest is the physics running slower between Python calls, i.e. caches).
     """
     import gymnasium as gym
 
@@ -181,9 +183,22 @@ def env_benchmark(steps: int = 20_000, repeats: int = 10) -> dict:
         env.action_space.seed(0)
         return [env.action_space.sample() for _ in range(n)]
 
+    def without_physics(n):
+        """The env's own work alone: its step with the physics substeps skipped."""
+        from pamarm.envs import kernels
+
+        base.reset(seed=0)
+        substeps = base._idx[kernels.IDX_SUBSTEPS]
+        base._idx[kernels.IDX_SUBSTEPS] = 0
+        try:
+            return rate(base, pam_actions[:n])
+        finally:
+            base._idx[kernels.IDX_SUBSTEPS] = substeps
+
     pam_actions, reacher_actions = sampled(pam, steps), sampled(reacher, steps)
     runs = {"pamarm": lambda: rate(pam, pam_actions), "reacher": lambda: rate(reacher, reacher_actions),
-            "unwrapped": lambda: rate(base, pam_actions[:n_unwrapped]), "physics": lambda: physics(base, n_unwrapped)}
+            "unwrapped": lambda: rate(base, pam_actions[:n_unwrapped]), "physics": lambda: physics(base, n_unwrapped),
+            "own_work": lambda: without_physics(n_unwrapped)}
     best = dict.fromkeys(runs, 0.0)
     for _ in range(repeats):
         for name, run in runs.items():
@@ -196,7 +211,7 @@ def env_benchmark(steps: int = 20_000, repeats: int = 10) -> dict:
             "ratio": best["pamarm"] / best["reacher"],
             "overhead": (1 / best["unwrapped"] - physics_s) / physics_s,
             "overhead_wrapped": (1 / best["pamarm"] - physics_s) / physics_s,
-            "physics_us": 1e6 * physics_s}
+            "physics_us": 1e6 * physics_s, "own_work_us": 1e6 / best["own_work"]}
 
 
 def playback_benchmark(samples: int = 1_000_000, workdir: str | None = None) -> dict:
