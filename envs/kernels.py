@@ -51,17 +51,18 @@ IDX_QPOS, IDX_PRESSURE = IDX_ADDRESSES + ADR_QPOS, IDX_ADDRESSES + ADR_ACT
 IDX_SIZE = IDX_ADDRESSES + ADR_SIZE
 
 
-def out_layout(n_obs: int, nu: int) -> tuple[slice, slice, slice, int, int]:
-    """Where the kernels write: observation, applied voltages, tracking error, reward, state start."""
-    applied = n_obs + nu
-    return slice(0, n_obs), slice(n_obs, applied), slice(applied, applied + 2), applied + 2, applied + 3
+def out_layout(n_obs: int) -> tuple[slice, slice, int, int]:
+    """Where the kernels write: observation, tracking error, reward, and where the state starts.
+
+    The state ends with the applied (clipped) voltages.
+    """
+    return slice(0, n_obs), slice(n_obs, n_obs + 2), n_obs + 2, n_obs + 3
 
 
 class Workspace:
     """The buffer of one env (``buffer``, with its views ``idx`` and ``ws``) and setters for its parts."""
 
     def __init__(self, terms: int, n_obs: int, task: int):
-        self.terms = terms
         self.rows_at = WS_REFERENCE + 6 * terms
         self.buffer = np.zeros(IDX_SIZE)
         self.idx = self.buffer.view(np.int64)
@@ -171,7 +172,7 @@ def env_reset(buffer, out):
     """Fill ``out`` (layout of :func:`out_layout`) for the state just after a reset; no physics."""
     idx, ws = _split(buffer)
     _observe(ws, idx, out)
-    _state(ws, idx, out[idx[IDX_NOBS] + idx[IDX_NU] + 3:])
+    _state(ws, idx, out[idx[IDX_NOBS] + 3:])
 
 
 _STEP_SIGNATURES = [numba.int64(numba.types.Array(dtype, 1, "C"), numba.float64[::1], numba.float64[::1])
@@ -182,8 +183,8 @@ _STEP_SIGNATURES = [numba.int64(numba.types.Array(dtype, 1, "C"), numba.float64[
 def env_step(action, buffer, out):
     """One env step: clip ``action`` [V] as the valves saturate, apply it, run the substeps, sense.
 
-    Fills ``out`` (layout of :func:`out_layout`): observation, applied voltages, true
-    tracking error [rad], reward, and the state vector in ``read_state`` order. Returns the
+    Fills ``out`` (layout of :func:`out_layout`): observation, true tracking error [rad],
+    reward, and the state vector in ``read_state`` order. Returns the
     number of clipped entries, or a negative code with nothing changed:
     ``NONFINITE_ACTION``, ``WRONG_SIZE``, or ``NOISE_EXHAUSTED`` (refill the noise, call again).
     ``action`` must be a C-contiguous float64 or float32 vector (anything else is a TypeError).
@@ -205,14 +206,13 @@ def env_step(action, buffer, out):
         u = min(max(a, ws[WS_LOW + i]), ws[WS_HIGH + i])
         clipped += u != a
         ctrl[i] = u
-        out[nobs + i] = u
         x = (u - ws[WS_MID + i]) / ws[WS_HALF + i]
         effort += x * x
     step_physics(idx[IDX_MODEL], idx[IDX_DATA], idx[IDX_SUBSTEPS])
     ws[WS_STEP] += 1
     _observe(ws, idx, out)
     reward = 0.0
-    error = nobs + nu
+    error = nobs
     if idx[IDX_TASK] != TASK_FREE:
         qpos = _field(idx[IDX_DATA], idx[IDX_OFF_QPOS], idx[IDX_NQ])
         squared = 0.0

@@ -172,7 +172,6 @@ class PamArmEnv(gym.Env):
         self.metadata = {**self.metadata, "render_fps": 1.0 / self.period}
         low, high = self.model.actuator_ctrlrange[:, 0], self.model.actuator_ctrlrange[:, 1]
         self.action_space = spaces.Box(low.astype(np.float32), high.astype(np.float32), dtype=np.float32)
-        self._task_code = TASKS.index(task)
         self._alpha = self.period / (self.velocity_filter + self.period)
         n_obs = self._workspace.idx[kernels.IDX_NOBS]
         self.observation_space = spaces.Box(-np.inf, np.inf, shape=(n_obs,), dtype=np.float64)
@@ -193,7 +192,7 @@ class PamArmEnv(gym.Env):
         self._workspace.attach(self.model, self.data, self.substeps, index.rows, index.addresses)
         self._buffer, self._ws, self._idx = self._workspace.buffer, self._workspace.ws, self._workspace.idx
         n_obs = self._idx[kernels.IDX_NOBS]
-        self._obs, self._applied, self._error, self._reward, state_at = kernels.out_layout(n_obs, self.model.nu)
+        self._obs, self._error, self._reward, state_at = kernels.out_layout(n_obs)
         self._state_layout = StateLayout.at(index.names, state_at)
         self._out_size = state_at + len(index.names)
         # everything step() reads, in one attribute: each attribute lookup costs as much as a numpy slice
