@@ -254,7 +254,7 @@ class PamArmEnv(gym.Env):
         try:
             clipped = _env_step(action, buffer, out)
         except TypeError:  # not a contiguous float64 or float32 vector
-            action = np.ascontiguousarray(action, dtype=np.float64).reshape(-1)
+            action = self._as_action(action)
             clipped = _env_step(action, buffer, out)
         if clipped < 0:
             clipped = self._step_failed(clipped, action, out)
@@ -264,6 +264,12 @@ class PamArmEnv(gym.Env):
         if human:
             self.render()
         return out[obs], out.item(reward), False, False, info
+
+    def _as_action(self, action) -> np.ndarray:
+        try:
+            return np.ascontiguousarray(action, dtype=np.float64).reshape(-1)
+        except (TypeError, ValueError) as error:
+            raise ValueError(f"action must be {self.model.nu} voltages [V], got {action!r}") from error
 
     def _step_failed(self, code: int, action: np.ndarray, out: np.ndarray) -> int:
         """Raise for a bad action; refill the noise block and step again when it ran out."""

@@ -111,6 +111,8 @@ def test_action_types_all_step_alike():
         env.step(np.zeros(3))
     with pytest.raises(ValueError, match="action contains NaN"):
         env.step([0.0, float("nan")])
+    with pytest.raises(ValueError, match=r"action must be 2 voltages \[V\], got \['up', 'down'\]"):
+        env.step(["up", "down"])
 
 
 def test_randomised_parameters_are_drawn_per_reset_and_reported():
