@@ -72,7 +72,8 @@ class PamArmEnv(gym.Env):
     mapping (``pamarm.StateView``) over the vector the compiled step wrote, so no dict is
     built per step: ``info["state"]["q1"]`` is a float, ``dict(info["state"])`` equals
     ``read_state``'s dict and ``.vector`` is the raw vector. Its ``u1 u2`` (``u1a ...``)
-    are the applied, clipped voltages.
+    are the applied, clipped voltages. In a vector env, ``infos["state"]`` holds one such
+    mapping per env.
 
     ## Rewards
 
