@@ -60,18 +60,28 @@ def out_layout(n_obs: int) -> tuple[slice, slice, int, int]:
 
 
 class Workspace:
-    """The buffer of one env (``buffer``, with its views ``idx`` and ``ws``) and setters for its parts."""
+    """The buffer of one env and setters for its parts; ``idx`` and ``ws`` are views of ``buffer``."""
 
     def __init__(self, terms: int, n_obs: int, task: int):
         self.rows_at = WS_REFERENCE + 6 * terms
         self.buffer = np.zeros(IDX_SIZE)
-        self.idx = self.buffer.view(np.int64)
-        self.idx[IDX_TERMS], self.idx[IDX_NOBS], self.idx[IDX_TASK] = terms, n_obs, task
-        self.idx[IDX_OFF_QPOS:IDX_OFF_CTRL + 1] = [mjlayout.offset("mjData", f) for f in ("qpos", "qvel", "act", "ctrl")]
-        self.ws = np.zeros(0)
+        idx = self.idx
+        idx[IDX_TERMS], idx[IDX_NOBS], idx[IDX_TASK] = terms, n_obs, task
+        idx[IDX_OFF_QPOS:IDX_OFF_CTRL + 1] = [mjlayout.offset("mjData", f) for f in ("qpos", "qvel", "act", "ctrl")]
+
+    @property
+    def idx(self) -> np.ndarray:
+        return self.buffer[:IDX_SIZE].view(np.int64)
+
+    @property
+    def ws(self) -> np.ndarray:
+        return self.buffer[IDX_SIZE:]
 
     def attach(self, model, data, substeps: int, rows: np.ndarray, addresses: np.ndarray) -> None:
-        """Point the kernels at a (new) model and data (``rows`` and ``addresses`` as in ``_StateIndex``)."""
+        """Point the kernels at a (new) model and data (``rows`` and ``addresses`` as in ``_StateIndex``).
+
+        The buffer holds their addresses, so a copy of an env must attach its own.
+        """
         idx = self.idx
         idx[IDX_MODEL], idx[IDX_DATA], idx[IDX_SUBSTEPS] = model._address, data._address, substeps
         idx[IDX_NU], idx[IDX_NQ], idx[IDX_NV], idx[IDX_NA] = model.nu, model.nq, model.nv, model.na
@@ -81,7 +91,6 @@ class Workspace:
         size = IDX_SIZE + idx[IDX_NOISE] + 4 * NOISE_BLOCK
         if self.buffer.size != size:
             self.buffer = np.concatenate([self.buffer[:IDX_SIZE], np.zeros(size - IDX_SIZE)])
-            self.idx, self.ws = self.buffer[:IDX_SIZE].view(np.int64), self.buffer[IDX_SIZE:]
         self.ws[self.rows_at:self.idx[IDX_NOISE]] = rows
 
     def set_episode(self, resolution: float, alpha: float, period: float, effort: float, low: np.ndarray,

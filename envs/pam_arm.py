@@ -185,13 +185,21 @@ class PamArmEnv(gym.Env):
         self.params = model_params(self.model)["values"]
         self.period = self.params["sample_period"]
         self.substeps = round(self.period / self.model.opt.timestep)
+        self._attach()
+        if self._renderer is not None:  # the old renderer holds the old model
+            self._renderer.close()
+            self._renderer = None
+
+    def _attach(self) -> None:
+        """Point the compiled step at this env's model and data, and lay out what it returns."""
         index = state_index(self.model)
         self._qpos_adr = index.qpos
         if not hasattr(self, "_workspace"):
             self._workspace = kernels.Workspace(self.reference_terms, 8 if self.task == "free" else 12,
                                                 TASKS.index(self.task))
         self._workspace.attach(self.model, self.data, self.substeps, index.rows, index.addresses)
-        self._buffer, self._ws, self._idx = self._workspace.buffer, self._workspace.ws, self._workspace.idx
+        self._buffer = self._workspace.buffer
+        self._ws, self._idx = self._workspace.ws, self._workspace.idx
         n_obs = self._idx[kernels.IDX_NOBS]
         self._obs, self._error, self._reward, state_at = kernels.out_layout(n_obs)
         self._state_layout = StateLayout.at(index.names, state_at)
@@ -199,9 +207,16 @@ class PamArmEnv(gym.Env):
         # everything step() reads, in one attribute: each attribute lookup costs as much as a numpy slice
         self._step_plan = (self._buffer, self._out_size, self._state_layout, self._obs, self._error, self._reward,
                            self.task != "free", self.render_mode == "human")
-        if self._renderer is not None:  # the old renderer holds the old model
-            self._renderer.close()
-            self._renderer = None
+
+    def __getstate__(self) -> dict:
+        state = self.__dict__.copy()
+        state["_renderer"] = None  # a window or GL context is not copied; the copy opens its own
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        """A copied or unpickled env steps its own model and data, not the original's."""
+        self.__dict__.update(state)
+        self._attach()
 
     @property
     def steps_taken(self) -> int:

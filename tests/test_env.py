@@ -77,6 +77,20 @@ def test_long_episodes_stay_deterministic_across_noise_blocks():
     assert np.all(np.abs(np.diff(noise, axis=0)) > 0)  # fresh noise on either side of the refill
 
 
+def test_a_copied_env_steps_its_own_arm():
+    import copy
+
+    env = PamArmEnv(randomise=True)
+    env.reset(seed=0)
+    for _ in range(50):
+        env.step(np.array([5.0, -3.0]))
+    twin = copy.deepcopy(env)
+    q_before = env.data.qpos.copy()
+    branch = [twin.step(np.array([-8.0, 8.0]))[0] for _ in range(50)]
+    assert np.array_equal(env.data.qpos, q_before)  # the twin did not move the original
+    assert np.array_equal(branch, [env.step(np.array([-8.0, 8.0]))[0] for _ in range(50)])  # same branch
+
+
 def test_info_state_is_read_state_as_a_mapping():
     env = PamArmEnv(command="muscle")
     _, info = env.reset(seed=0)
