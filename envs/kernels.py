@@ -80,8 +80,10 @@ class Workspace:
     def attach(self, model, data, substeps: int, rows: np.ndarray, addresses: np.ndarray) -> None:
         """Point the kernels at a (new) model and data (``rows`` and ``addresses`` as in ``_StateIndex``).
 
-        The buffer holds their addresses, so a copy of an env must attach its own.
+        The buffer holds their addresses, so a copy of an env must attach its own; the
+        workspace keeps them alive for as long as it can step them.
         """
+        self._arm = (model, data)
         idx = self.idx
         idx[IDX_MODEL], idx[IDX_DATA], idx[IDX_SUBSTEPS] = model._address, data._address, substeps
         idx[IDX_NU], idx[IDX_NQ], idx[IDX_NV], idx[IDX_NA] = model.nu, model.nq, model.nv, model.na

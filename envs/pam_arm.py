@@ -180,8 +180,8 @@ class PamArmEnv(gym.Env):
 
     # --- physics -----------------------------------------------------------------------------
     def _build(self, overrides: Mapping[str, Any]) -> None:
-        self.model = pamarm.load_model(self.profile, command=self.command, **overrides)
-        self.data = mujoco.MjData(self.model)
+        self._model = pamarm.load_model(self.profile, command=self.command, **overrides)
+        self._data = mujoco.MjData(self._model)
         self.params = model_params(self.model)["values"]
         self.period = self.params["sample_period"]
         self.substeps = round(self.period / self.model.opt.timestep)
@@ -189,6 +189,16 @@ class PamArmEnv(gym.Env):
         if self._renderer is not None:  # the old renderer holds the old model
             self._renderer.close()
             self._renderer = None
+
+    @property
+    def model(self) -> mujoco.MjModel:
+        """The arm's MuJoCo model (read-only: the compiled step holds its address; rebuild via reset)."""
+        return self._model
+
+    @property
+    def data(self) -> mujoco.MjData:
+        """The arm's MuJoCo data, changed in place by ``step`` and ``reset`` (read-only, as ``model``)."""
+        return self._data
 
     def _attach(self) -> None:
         """Point the compiled step at this env's model and data, and lay out what it returns."""
