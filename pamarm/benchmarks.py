@@ -153,7 +153,9 @@ def env_benchmark(steps: int = 20_000, repeats: int = 10) -> dict:
     which gives its overhead: ``overhead`` for the env itself and ``overhead_wrapped``
     through ``gymnasium.make``, each as a fraction of the physics time. ``own_work_us`` is
     the env's step with its physics skipped: the part of the overhead that is its own code
-    (the rest is the physics running slower between Python calls, i.e. caches).
+    (the rest is the physics running slower between Python calls, i.e. caches), and
+    ``overhead_bare`` the floor: a step that only makes the compiled call and returns an
+    empty info.
     """
     import gymnasium as gym
 
@@ -195,10 +197,31 @@ def env_benchmark(steps: int = 20_000, repeats: int = 10) -> dict:
         finally:
             base._idx[kernels.IDX_SUBSTEPS] = substeps
 
+    def bare_step(n):
+        """The floor: only the env's compiled call per step, its whole output array returned, an empty info."""
+        from pamarm.envs import kernels
+
+        base.reset(seed=0)
+        buffer, size = base._step_plan[:2]
+
+        def step(action):
+            out = np.empty(size)
+            if kernels.env_step(action, buffer, out) == kernels.NOISE_EXHAUSTED:
+                base._draw_noise()
+                kernels.env_step(action, buffer, out)
+            return out, 0.0, False, False, {}
+
+        start = time.perf_counter()
+        for action in pam_actions[:n]:
+            _, _, terminated, truncated, _ = step(action)
+            if terminated or truncated:
+                base.reset()
+        return n / (time.perf_counter() - start)
+
     pam_actions, reacher_actions = sampled(pam, steps), sampled(reacher, steps)
     runs = {"pamarm": lambda: rate(pam, pam_actions), "reacher": lambda: rate(reacher, reacher_actions),
             "unwrapped": lambda: rate(base, pam_actions[:n_unwrapped]), "physics": lambda: physics(base, n_unwrapped),
-            "own_work": lambda: without_physics(n_unwrapped)}
+            "own_work": lambda: without_physics(n_unwrapped), "bare": lambda: bare_step(n_unwrapped)}
     best = dict.fromkeys(runs, 0.0)
     for _ in range(repeats):
         for name, run in runs.items():
@@ -211,7 +234,8 @@ def env_benchmark(steps: int = 20_000, repeats: int = 10) -> dict:
             "ratio": best["pamarm"] / best["reacher"],
             "overhead": (1 / best["unwrapped"] - physics_s) / physics_s,
             "overhead_wrapped": (1 / best["pamarm"] - physics_s) / physics_s,
-            "physics_us": 1e6 * physics_s, "own_work_us": 1e6 / best["own_work"]}
+            "physics_us": 1e6 * physics_s, "own_work_us": 1e6 / best["own_work"],
+            "overhead_bare": (1 / best["bare"] - physics_s) / physics_s}
 
 
 def playback_benchmark(samples: int = 1_000_000, workdir: str | None = None) -> dict:
