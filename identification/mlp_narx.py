@@ -31,8 +31,10 @@ class MlpNarx(NarxEstimator):
         na: number of past outputs.
         nb: number of past values per input (an int for all inputs, or one per input).
         nk: input delay in samples (int or one per input).
-        neurons: number of sigmoid or wavelet units (0: a linear ARX model).
-        nonlinearity: "sigmoid" (MATLAB sigmoidnet) or "wavelet" (wavenet's wavelet units).
+        neurons: number of units (0: a linear ARX model): sigmoids, or for "wavelet" the
+            wavelets and scaling functions together, as MATLAB counts them (n - n // 2
+            wavelets, n // 2 scaling functions).
+        nonlinearity: "sigmoid" (MATLAB sigmoidnet) or "wavelet" (MATLAB wavenet).
         focus: "prediction" minimises the one-step error; "simulation" minimises the
             free-run error, from a short one-step warm start (max_iter // 4, at least 3
             iterations).

@@ -6,6 +6,7 @@ No pickle: a file from elsewhere can only ever become one of pamarm's model clas
 
 from __future__ import annotations
 
+import inspect
 import json
 import os
 from pathlib import Path
@@ -14,7 +15,10 @@ from typing import Any
 import numpy as np
 
 FORMAT = "pamarm.model"
-VERSION = 1
+VERSION = 2
+# Format 1 wrote wavelet networks of wavelet units only; format 2 adds wavenet's scaling
+# functions. Files of format 1 still load, as the network they were fitted with.
+READABLE_VERSIONS = (1, 2)
 
 
 class ModelFileError(ValueError):
@@ -22,8 +26,9 @@ class ModelFileError(ValueError):
 
 
 def _settings(model) -> dict[str, Any]:
-    return {k: (list(v) if isinstance(v, tuple) else v) for k, v in vars(model).items()
-            if not k.endswith("_") and not k.startswith("_")}
+    """The constructor's arguments (scikit-learn style: each stored under its own name)."""
+    names = inspect.signature(type(model).__init__).parameters
+    return {k: (list(v) if isinstance(v, tuple) else v) for k, v in vars(model).items() if k in names}
 
 
 def save_model(model, path: str | os.PathLike, metadata: dict | None = None) -> None:
@@ -38,6 +43,9 @@ def save_model(model, path: str | os.PathLike, metadata: dict | None = None) -> 
             "output_low": model.output_scaler_.low.tolist(), "output_high": model.output_scaler_.high.tolist(),
             "n_inputs": model.n_inputs_, "history": list(getattr(model, "history_", [])),
         }
+        if model.nonlinearity == "wavelet":
+            from pamarm.identification import networks
+            fitted["wavelet_units"] = int(networks.wavelet_units(model._kind, model._n))
     document = {"format": FORMAT, "version": VERSION, "class": type(model).__name__, "settings": _settings(model),
                 "fitted": fitted, "metadata": metadata or {}}
     Path(path).write_text(json.dumps(document, indent=1))
@@ -56,8 +64,10 @@ def load_model_file(path: str | os.PathLike):
         raise ModelFileError(f"{path}: not a readable JSON model file ({error})") from None
     if not isinstance(document, dict) or document.get("format") != FORMAT:
         raise ModelFileError(f"{path}: not a pamarm model file (no format {FORMAT!r})")
-    if document.get("version") != VERSION:
-        raise ModelFileError(f"{path}: model format version {document.get('version')!r}; this pamarm reads {VERSION}")
+    version = document.get("version")
+    if version not in READABLE_VERSIONS:
+        raise ModelFileError(f"{path}: model format version {version!r}; this pamarm reads "
+                             f"{', '.join(map(str, READABLE_VERSIONS))}")
     classes = {"MlpNarx": MlpNarx, "FuzzyNarx": FuzzyNarx}
     if document.get("class") == "FuzzyNarx":
         try:
@@ -78,8 +88,14 @@ def load_model_file(path: str | os.PathLike):
         model.history_ = [float(x) for x in fitted["history"]]
         model.orders_ = Orders.make(model.na, model.nb, model.nk, model.n_inputs_)
         model.max_lag_ = model.orders_.max_lag
-        model._kind, model._n = NONLINEARITIES[model.nonlinearity], int(model.neurons)
         from pamarm.identification import networks
+        model._kind, model._n = NONLINEARITIES[model.nonlinearity], int(model.neurons)
+        if model._kind == networks.WAVELET:
+            wavelets = fitted.get("wavelet_units", model._n if version == 1 else None)
+            kinds = {networks.wavelet_units(kind, model._n): kind for kind in (networks.WAVELETS_ONLY, networks.WAVELET)}
+            if wavelets not in kinds:
+                raise ValueError(f"wavelet_units {wavelets!r} does not fit {model._n} units")
+            model._kind = kinds[wavelets]
         expected = networks.n_params(model._kind, model.orders_.n_regressors, model._n)
     except (KeyError, TypeError, ValueError) as error:
         raise ModelFileError(f"{path}: damaged model file ({type(error).__name__}: {error})") from None

@@ -4,8 +4,13 @@ Both are a linear part plus ``n`` units on the regressor vector x (length p):
 
 - sigmoid (MATLAB ``sigmoidnet``): f = d + w.x + sum_k a_k s(B_k.x + c_k), s(z) = 1 / (1 + e^-z);
   theta = [w (p), d, a (n), B (n x p, row-major), c (n)].
-- wavelet (MATLAB ``wavenet``'s wavelet units): f = d + w.x + sum_k a_k g(|s_k (x - C_k)|^2),
-  g(r) = (p - r) e^(-r/2) (the "Mexican hat" in p dimensions); theta = [w (p), d, a (n), s (n), C (n x p)].
+- wavelet network (MATLAB ``wavenet``): f = d + w.x + sum_k a_k h_k(|s_k (x - C_k)|^2) with
+  theta = [w (p), d, a (n), s (n), C (n x p)]. Of the n units, the first n - n // 2 are
+  wavelets, h(r) = (p - r) e^(-r/2) (the "Mexican hat" in p dimensions), and the last n // 2
+  are scaling functions, h(r) = e^(-r/2): MATLAB counts both as the network's units. (MATLAB
+  splits them by its multiresolution initialisation, which is not reproduced; one unit is
+  a wavelet.) ``WAVELETS_ONLY`` is the same network with wavelet units only, the form of
+  model files of format 1.
 
 The free-run kernel propagates the sensitivity of each simulated output to the parameters
 through the fed-back outputs (forward-mode differentiation of the recursion), which is
@@ -19,12 +24,18 @@ import math
 import numba
 import numpy as np
 
-SIGMOID, WAVELET = 0, 1
+SIGMOID, WAVELET, WAVELETS_ONLY = 0, 1, 2
 
 
 def n_params(kind: int, p: int, n: int) -> int:
-    """Number of parameters of a network with ``p`` regressors and ``n`` units."""
+    """Number of parameters of a network with ``p`` regressors and ``n`` units (any kind)."""
     return p + 1 + n + n * p + n if kind == SIGMOID else p + 1 + n + n + n * p
+
+
+@numba.njit(cache=True, inline="always")
+def wavelet_units(kind, n):
+    """How many of a wavelet network's ``n`` units are wavelets (the rest are scaling functions)."""
+    return n if kind == WAVELETS_ONLY else n - n // 2
 
 
 @numba.njit(cache=True, error_model="numpy", inline="always")
@@ -45,6 +56,7 @@ def _value(kind, theta, x, p, n):
     else:
         s0 = a0 + n
         c0 = s0 + n
+        wavelets = wavelet_units(kind, n)
         for k in range(n):
             scale = theta[s0 + k]
             r2 = 0.0
@@ -52,7 +64,8 @@ def _value(kind, theta, x, p, n):
                 dx = x[j] - theta[c0 + k * p + j]
                 r2 += dx * dx
             rho = scale * scale * r2
-            f += theta[a0 + k] * ((p - rho) * math.exp(-0.5 * rho))
+            e = math.exp(-0.5 * rho)
+            f += theta[a0 + k] * ((p - rho) * e if k < wavelets else e)
     return f
 
 
@@ -84,6 +97,7 @@ def _value_and_grad(kind, theta, x, p, n, grad_theta, grad_x):
     else:
         s0 = a0 + n
         c0 = s0 + n
+        wavelets = wavelet_units(kind, n)
         for k in range(n):
             scale = theta[s0 + k]
             r2 = 0.0
@@ -92,9 +106,13 @@ def _value_and_grad(kind, theta, x, p, n, grad_theta, grad_x):
                 r2 += dx * dx
             rho = scale * scale * r2
             e = math.exp(-0.5 * rho)
-            g = (p - rho) * e
+            if k < wavelets:
+                g = (p - rho) * e
+                dg = -e * (1.0 + 0.5 * (p - rho))  # dg/drho
+            else:  # a scaling function
+                g = e
+                dg = -0.5 * e
             f += theta[a0 + k] * g
-            dg = -e * (1.0 + 0.5 * (p - rho))  # dg/drho
             common = theta[a0 + k] * dg
             grad_theta[a0 + k] = g
             grad_theta[s0 + k] = common * 2.0 * scale * r2

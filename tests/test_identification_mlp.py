@@ -54,7 +54,7 @@ def test_linear_arx_parameters_are_recovered():
     assert fit_percent(y[4:], model.simulate(u, y[:4])[4:]) > 99.99
 
 
-@pytest.mark.parametrize("kind", [networks.SIGMOID, networks.WAVELET])
+@pytest.mark.parametrize("kind", [networks.SIGMOID, networks.WAVELET, networks.WAVELETS_ONLY])
 def test_analytic_gradients_match_finite_differences(kind):
     rng = np.random.default_rng(1)
     p, n = 5, 4
@@ -148,6 +148,32 @@ def test_save_and_load_give_identical_outputs(tmp_path, nonlinearity):
     assert np.array_equal(loaded.simulate(u, y[:3]), model.simulate(u, y[:3]))
     assert np.array_equal(loaded.predict(u, y), model.predict(u, y))
     assert loaded.metadata == {"trace": "x.mcap"} and loaded.nb == [2, 1]
+
+
+def test_wavelet_network_has_scaling_units_and_format_1_files_keep_their_wavelets(tmp_path):
+    u, y = _hysteretic_data(1500)
+    model = MlpNarx(na=2, nb=2, nk=1, neurons=4, nonlinearity="wavelet").fit(u, y)
+    assert networks.wavelet_units(model._kind, 4) == 2  # 2 wavelets, 2 scaling functions
+    units = model.theta_[5:]  # after w (4) and d: every unit active, so the two kinds of unit differ
+    units[:4], units[4:8], units[8:] = 0.02, 0.8, 0.0
+    path = tmp_path / "m.json"
+    model.save(path)
+    document = json.loads(path.read_text())
+    assert document["version"] == 2 and document["fitted"]["wavelet_units"] == 2
+    # the same parameters in a format-1 file mean a net of 4 wavelets, and load as that
+    old = {**document, "version": 1, "fitted": {k: v for k, v in document["fitted"].items() if k != "wavelet_units"}}
+    (tmp_path / "old.json").write_text(json.dumps(old))
+    legacy = load_model_file(tmp_path / "old.json")
+    assert legacy._kind == networks.WAVELETS_ONLY
+    assert not np.array_equal(legacy.simulate(u, y[:2]), model.simulate(u, y[:2]))
+    legacy.save(tmp_path / "again.json")  # re-saved, it stays a net of 4 wavelets
+    again = load_model_file(tmp_path / "again.json")
+    assert again._kind == networks.WAVELETS_ONLY
+    assert np.array_equal(again.simulate(u, y[:2]), legacy.simulate(u, y[:2]))
+    wrong = {**document, "fitted": {**document["fitted"], "wavelet_units": 3}}
+    (tmp_path / "wrong.json").write_text(json.dumps(wrong))
+    with pytest.raises(ModelFileError, match="wavelet_units 3 does not fit 4 units"):
+        load_model_file(tmp_path / "wrong.json")
 
 
 def test_damaged_and_foreign_model_files_are_reported(tmp_path):
