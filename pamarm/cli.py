@@ -261,8 +261,10 @@ def build_parser() -> argparse.ArgumentParser:
     ident.add_argument("--na", type=int, default=2, help="past outputs")
     ident.add_argument("--nb", default="2", help="past values per input (one number, or one per input)")
     ident.add_argument("--nk", default="1", help="input delay in samples (one number, or one per input)")
-    ident.add_argument("--neurons", type=int, default=10)
-    ident.add_argument("--nonlinearity", default="sigmoid", choices=("sigmoid", "wavelet"))
+    ident.add_argument("--neurons", type=int, default=10,
+                       help="units: sigmoids, or wavelets and scaling functions together (MATLAB's count)")
+    ident.add_argument("--nonlinearity", default="sigmoid", choices=("sigmoid", "wavelet"),
+                       help="sigmoid (MATLAB sigmoidnet) or wavelet (MATLAB wavenet)")
     ident.add_argument("--focus", default="prediction", choices=("prediction", "simulation"))
     ident.add_argument("--max-iter", type=int, default=20, help="Levenberg-Marquardt iterations per stage")
     ident.add_argument("--seed", type=int, default=0)
