@@ -39,6 +39,25 @@ def wavelet_units(kind, n):
 
 
 @numba.njit(cache=True, error_model="numpy", inline="always")
+def _sigmoid_input(theta, x, p, b0, c0, k):
+    """z_k = B_k.x + c_k of sigmoid unit k."""
+    z = theta[c0 + k]
+    for j in range(p):
+        z += theta[b0 + k * p + j] * x[j]
+    return z
+
+
+@numba.njit(cache=True, error_model="numpy", inline="always")
+def _squared_distance(theta, x, p, c0, k):
+    """|x - C_k|^2 of wavelet-network unit k."""
+    r2 = 0.0
+    for j in range(p):
+        dx = x[j] - theta[c0 + k * p + j]
+        r2 += dx * dx
+    return r2
+
+
+@numba.njit(cache=True, error_model="numpy", inline="always")
 def _value(kind, theta, x, p, n):
     """f(x) alone (no gradients): the free run's and the candidate checks' hot path."""
     f = theta[p]
@@ -49,9 +68,7 @@ def _value(kind, theta, x, p, n):
         b0 = a0 + n
         c0 = b0 + n * p
         for k in range(n):
-            z = theta[c0 + k]
-            for j in range(p):
-                z += theta[b0 + k * p + j] * x[j]
+            z = _sigmoid_input(theta, x, p, b0, c0, k)
             f += theta[a0 + k] * (1.0 / (1.0 + math.exp(-z)))  # exp overflow gives 0, as it should
     else:
         s0 = a0 + n
@@ -59,11 +76,7 @@ def _value(kind, theta, x, p, n):
         wavelets = wavelet_units(kind, n)
         for k in range(n):
             scale = theta[s0 + k]
-            r2 = 0.0
-            for j in range(p):
-                dx = x[j] - theta[c0 + k * p + j]
-                r2 += dx * dx
-            rho = scale * scale * r2
+            rho = scale * scale * _squared_distance(theta, x, p, c0, k)
             e = math.exp(-0.5 * rho)
             f += theta[a0 + k] * ((p - rho) * e if k < wavelets else e)
     return f
@@ -83,10 +96,7 @@ def _value_and_grad(kind, theta, x, p, n, grad_theta, grad_x):
         b0 = a0 + n
         c0 = b0 + n * p
         for k in range(n):
-            z = theta[c0 + k]
-            for j in range(p):
-                z += theta[b0 + k * p + j] * x[j]
-            s = 1.0 / (1.0 + math.exp(-z))
+            s = 1.0 / (1.0 + math.exp(-_sigmoid_input(theta, x, p, b0, c0, k)))
             f += theta[a0 + k] * s
             ds = theta[a0 + k] * s * (1.0 - s)
             grad_theta[a0 + k] = s
@@ -100,10 +110,7 @@ def _value_and_grad(kind, theta, x, p, n, grad_theta, grad_x):
         wavelets = wavelet_units(kind, n)
         for k in range(n):
             scale = theta[s0 + k]
-            r2 = 0.0
-            for j in range(p):
-                dx = x[j] - theta[c0 + k * p + j]
-                r2 += dx * dx
+            r2 = _squared_distance(theta, x, p, c0, k)
             rho = scale * scale * r2
             e = math.exp(-0.5 * rho)
             if k < wavelets:
