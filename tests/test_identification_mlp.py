@@ -62,21 +62,20 @@ def test_analytic_gradients_match_finite_differences(kind):
     x = rng.normal(size=p)
     grad_theta, grad_x = np.empty(theta.size), np.empty(p)
     networks.evaluate(kind, theta, x, p, n, grad_theta, grad_x, True)
-    h = 1e-6
     scratch_t, scratch_x = np.empty(theta.size), np.empty(p)
+
+    def central_difference(vector, i, value):  # d value / d vector[i]
+        h = 1e-6
+        plus, minus = vector.copy(), vector.copy()
+        plus[i] += h
+        minus[i] -= h
+        return (value(plus) - value(minus)) / (2 * h)
+
     for q in range(theta.size):
-        plus, minus = theta.copy(), theta.copy()
-        plus[q] += h
-        minus[q] -= h
-        numeric = (networks.evaluate(kind, plus, x, p, n, scratch_t, scratch_x, False)
-                   - networks.evaluate(kind, minus, x, p, n, scratch_t, scratch_x, False)) / (2 * h)
+        numeric = central_difference(theta, q, lambda t: networks.evaluate(kind, t, x, p, n, scratch_t, scratch_x, False))
         assert numeric == pytest.approx(grad_theta[q], rel=1e-5, abs=1e-7)
     for j in range(p):
-        plus, minus = x.copy(), x.copy()
-        plus[j] += h
-        minus[j] -= h
-        numeric = (networks.evaluate(kind, theta, plus, p, n, scratch_t, scratch_x, False)
-                   - networks.evaluate(kind, theta, minus, p, n, scratch_t, scratch_x, False)) / (2 * h)
+        numeric = central_difference(x, j, lambda v: networks.evaluate(kind, theta, v, p, n, scratch_t, scratch_x, False))
         assert numeric == pytest.approx(grad_x[j], rel=1e-5, abs=1e-7)
 
 
