@@ -15,10 +15,14 @@ Units as in the env: rad, rad/s, Pa (the observation reports pressures in kPa), 
 from __future__ import annotations
 
 import math
+import platform
 
 import numba
 import numpy as np
+from llvmlite import ir
 from numba import carray
+from numba.core import cgutils
+from numba.core.extending import intrinsic
 
 from pamarm import mjlayout
 from pamarm.model import ADR_ACT, ADR_QPOS, ADR_SIZE, _state_vector
@@ -32,13 +36,13 @@ NOISE_BLOCK = 4096  # pressure-noise rows drawn from the env's np_random at a ti
 # Return codes of env_step besides the clipped count (>= 0).
 NONFINITE_ACTION, NOISE_EXHAUSTED, WRONG_SIZE = -1, -2, -3
 
-# ws (float64). What the env remembers between steps:
-WS_ENCODER, WS_VELOCITY, WS_STEP, WS_NOISE_ROW = 0, 2, 4, 5
+# ws (float64). What the env remembers between steps (and the physics' cycle count, when timed):
+WS_ENCODER, WS_VELOCITY, WS_STEP, WS_NOISE_ROW, WS_PHYSICS_CYCLES = 0, 2, 4, 5, 6
 # the episode's constants:
-WS_RESOLUTION, WS_ALPHA, WS_PERIOD, WS_EFFORT = 6, 7, 8, 9
-WS_LOW, WS_HIGH, WS_MID, WS_HALF = 10, 10 + MAX_NU, 10 + 2 * MAX_NU, 10 + 3 * MAX_NU
-WS_TARGET = 10 + 4 * MAX_NU      # 2 target angles [rad] (reach)
-WS_REFERENCE = WS_TARGET + 2     # amplitudes, frequencies, phases: 3 x (2, terms)
+WS_RESOLUTION, WS_ALPHA, WS_PERIOD, WS_EFFORT = 7, 8, 9, 10
+WS_LOW, WS_HIGH, WS_MID, WS_HALF = 11, 11 + MAX_NU, 11 + 2 * MAX_NU, 11 + 3 * MAX_NU
+WS_TARGET = 11 + 4 * MAX_NU      # 2 target angles [rad] (reach)
+WS_REFERENCE = WS_TARGET + 2     # amplitudes, angular frequencies, phases: 3 x (2, terms), then 2 offsets
 # then the muscles' parameter rows (4 x nuser) at idx[IDX_ROWS] and the noise block
 # (NOISE_BLOCK x 4) at idx[IDX_NOISE].
 
@@ -46,7 +50,8 @@ WS_REFERENCE = WS_TARGET + 2     # amplitudes, frequencies, phases: 3 x (2, term
 IDX_MODEL, IDX_DATA, IDX_SUBSTEPS, IDX_TASK, IDX_NU, IDX_TERMS, IDX_NOBS = 0, 1, 2, 3, 4, 5, 6
 IDX_NQ, IDX_NV, IDX_NA, IDX_NUSER, IDX_ROWS, IDX_NOISE = 7, 8, 9, 10, 11, 12
 IDX_OFF_QPOS, IDX_OFF_QVEL, IDX_OFF_ACT, IDX_OFF_CTRL = 13, 14, 15, 16
-IDX_ADDRESSES = 17  # _StateIndex.addresses (pamarm.model's ADR_* layout) from here
+IDX_TIME_PHYSICS = 17  # 1: count the CPU cycles spent in the physics (a benchmark's instrument, x86-64 only)
+IDX_ADDRESSES = 18  # _StateIndex.addresses (pamarm.model's ADR_* layout) from here
 IDX_QPOS, IDX_PRESSURE = IDX_ADDRESSES + ADR_QPOS, IDX_ADDRESSES + ADR_ACT
 IDX_SIZE = IDX_ADDRESSES + ADR_SIZE
 
@@ -63,7 +68,7 @@ class Workspace:
     """The buffer of one env and setters for its parts; ``idx`` and ``ws`` are views of ``buffer``."""
 
     def __init__(self, terms: int, n_obs: int, task: int):
-        self.rows_at = WS_REFERENCE + 6 * terms
+        self.rows_at = WS_REFERENCE + 6 * terms + 2
         self.buffer = np.zeros(IDX_SIZE)
         idx = self.idx
         idx[IDX_TERMS], idx[IDX_NOBS], idx[IDX_TASK] = terms, n_obs, task
@@ -106,7 +111,18 @@ class Workspace:
         ws[WS_LOW:WS_LOW + nu], ws[WS_HIGH:WS_HIGH + nu] = low, high
         ws[WS_MID:WS_MID + nu], ws[WS_HALF:WS_HALF + nu] = (low + high) / 2, (high - low) / 2
         ws[WS_TARGET:WS_TARGET + 2] = target
-        ws[WS_REFERENCE:self.rows_at] = np.concatenate([amps.ravel(), freqs.ravel(), phases.ravel()])
+        ws[WS_REFERENCE:self.rows_at - 2] = np.concatenate([amps.ravel(), 2 * math.pi * freqs.ravel(), phases.ravel()])
+        _reference_offsets(ws, self.idx)
+
+    def time_physics(self, on: bool) -> None:
+        """Count the CPU cycles ``env_step`` spends in the physics into ``ws[WS_PHYSICS_CYCLES]``.
+
+        A benchmark's instrument: it reads the x86-64 time-stamp counter (two reads per
+        step, about 20 ns), so it is refused elsewhere. The count restarts at each episode.
+        """
+        if on and platform.machine().lower() not in ("x86_64", "amd64"):
+            raise RuntimeError(f"timing the physics needs an x86-64 time-stamp counter; this is {platform.machine()}")
+        self.idx[IDX_TIME_PHYSICS] = int(on)
 
     def set_noise(self, block: np.ndarray) -> None:
         """A new (NOISE_BLOCK, 4) block of pressure noise [Pa], used from its first row."""
@@ -115,9 +131,35 @@ class Workspace:
         self.ws[WS_NOISE_ROW] = 0
 
 
+@intrinsic
+def _read_cycle_counter(typingctx):
+    def codegen(context, builder, signature, args):
+        counter = cgutils.get_or_insert_function(builder.module, ir.FunctionType(ir.IntType(64), []),
+                                                 "llvm.readcyclecounter")
+        return builder.call(counter, [])
+    return numba.int64(), codegen
+
+
+@numba.njit(cache=True)
+def cycles() -> int:
+    """The CPU's time-stamp counter (x86-64; see ``Workspace.time_physics``)."""
+    return _read_cycle_counter()
+
+
 @numba.njit(cache=True, inline="always")
 def _field(d_addr, byte_offset, n):
     return carray(f64_ptr(carray(i64_ptr(d_addr + byte_offset), 1)[0]), n)
+
+
+@numba.njit(cache=True)
+def _reference_offsets(ws, idx):
+    """Each joint's sum of ``amp sin(phase)``, which ``reference`` subtracts so that it starts at 0."""
+    terms = idx[IDX_TERMS]
+    for j in range(2):
+        offset = 0.0
+        for k in range(terms):
+            offset += ws[WS_REFERENCE + j * terms + k] * math.sin(ws[WS_REFERENCE + 4 * terms + j * terms + k])
+        ws[WS_REFERENCE + 6 * terms + j] = offset
 
 
 @numba.njit(cache=True)
@@ -131,10 +173,10 @@ def reference(t, ws, idx, out):
         r = 0.0
         for k in range(terms):
             amp = ws[WS_REFERENCE + j * terms + k]
-            freq = ws[WS_REFERENCE + 2 * terms + j * terms + k]
+            omega = ws[WS_REFERENCE + 2 * terms + j * terms + k]
             phase = ws[WS_REFERENCE + 4 * terms + j * terms + k]
-            r += amp * (math.sin(2 * math.pi * freq * t + phase) - math.sin(phase))  # exactly 0 at t = 0
-        out[j] = r
+            r += amp * math.sin(omega * t + phase)
+        out[j] = r - ws[WS_REFERENCE + 6 * terms + j]  # exactly 0 at t = 0: the same sum
 
 
 @numba.njit(cache=True, inline="always")
@@ -186,8 +228,8 @@ def env_reset(buffer, out):
     _state(ws, idx, out[idx[IDX_NOBS] + 3:])
 
 
-_STEP_SIGNATURES = [numba.int64(numba.types.Array(dtype, 1, "C"), numba.float64[::1], numba.float64[::1])
-                    for dtype in (numba.float64, numba.float32)]
+_STEP_SIGNATURES = [numba.int64(numba.types.Array(dtype, 1, layout), numba.float64[::1], numba.float64[::1])
+                    for dtype, layout in ((numba.float64, "C"), (numba.float32, "C"), (numba.float32, "A"))]
 
 
 @numba.njit(_STEP_SIGNATURES, cache=True)
@@ -198,7 +240,7 @@ def env_step(action, buffer, out):
     reward, and the state vector in ``read_state`` order. Returns the
     number of clipped entries, or a negative code with nothing changed:
     ``NONFINITE_ACTION``, ``WRONG_SIZE``, or ``NOISE_EXHAUSTED`` (refill the noise, call again).
-    ``action`` must be a C-contiguous float64 or float32 vector (anything else is a TypeError).
+    ``action`` must be a C-contiguous float64 or a float32 vector (anything else is a TypeError).
     """
     idx, ws = _split(buffer)
     nobs, nu = idx[IDX_NOBS], idx[IDX_NU]
@@ -219,7 +261,12 @@ def env_step(action, buffer, out):
         ctrl[i] = u
         x = (u - ws[WS_MID + i]) / ws[WS_HALF + i]
         effort += x * x
-    step_physics(idx[IDX_MODEL], idx[IDX_DATA], idx[IDX_SUBSTEPS])
+    if idx[IDX_TIME_PHYSICS]:
+        start = _read_cycle_counter()
+        step_physics(idx[IDX_MODEL], idx[IDX_DATA], idx[IDX_SUBSTEPS])
+        ws[WS_PHYSICS_CYCLES] += _read_cycle_counter() - start
+    else:
+        step_physics(idx[IDX_MODEL], idx[IDX_DATA], idx[IDX_SUBSTEPS])
     ws[WS_STEP] += 1
     _observe(ws, idx, out)
     reward = 0.0
@@ -237,3 +284,17 @@ def env_step(action, buffer, out):
     out[error + 2] = reward
     _state(ws, idx, out[error + 3:])
     return clipped
+
+
+def float32_step_entry():
+    """``env_step``'s compiled entry for float32 vectors of any stride, without numba's dispatch.
+
+    Calling it directly saves the dispatcher's type matching (0.13 us a call), the largest
+    single cost of an env step outside the physics. It checks only the itemsize of what it
+    is given, so its caller must pass a 1-D float32 numpy array: anything else would be
+    misread.
+    """
+    try:
+        return env_step.overloads[_STEP_SIGNATURES[2].args].entry_point
+    except (AttributeError, KeyError):  # a numba that keeps its overloads otherwise: dispatch as usual
+        return env_step
