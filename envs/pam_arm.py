@@ -19,6 +19,8 @@ from pamarm.model import StateLayout, StateView, model_params, state_index
 TASKS = ("track", "reach", "free")
 _BAND = (0.025, 0.2)  # Hz: the seed 000 arm's rehabilitation band
 _env_step = kernels.env_step
+_env_step_float32 = kernels.float32_step_entry()
+_ndarray, _FLOAT32, _empty = np.ndarray, np.dtype(np.float32), np.empty
 
 
 class PamArmEnv(gym.Env):
@@ -276,12 +278,16 @@ class PamArmEnv(gym.Env):
 
     def step(self, action):
         buffer, size, state_layout, obs, error, reward, tracking, human = self._step_plan
-        out = np.empty(size)
-        try:
-            clipped = _env_step(action, buffer, out)
-        except TypeError:  # not a contiguous float64 or float32 vector
-            action = self._as_action(action)
-            clipped = _env_step(action, buffer, out)
+        out = _empty(size)
+        # gymnasium's Box samples are float32 vectors: exactly what the direct entry may be given
+        if type(action) is _ndarray and action.dtype is _FLOAT32 and action.ndim == 1:
+            clipped = _env_step_float32(action, buffer, out)
+        else:
+            try:
+                clipped = _env_step(action, buffer, out)
+            except TypeError:  # not a float64 or float32 vector numba can take as it is
+                action = self._as_action(action)
+                clipped = _env_step(action, buffer, out)
         if clipped < 0:
             clipped = self._step_failed(clipped, action, out)
         info = {"state": StateView(out, state_layout), "action_clipped": clipped > 0}
@@ -292,10 +298,14 @@ class PamArmEnv(gym.Env):
         return out[obs], out.item(reward), False, False, info
 
     def _as_action(self, action) -> np.ndarray:
+        """``action`` as a writable float64 vector (numba takes no read-only array), or a ValueError."""
         try:
-            return np.ascontiguousarray(action, dtype=np.float64).reshape(-1)
+            converted = np.array(action, dtype=np.float64)
         except (TypeError, ValueError) as error:
             raise ValueError(f"action must be {self.model.nu} voltages [V], got {action!r}") from error
+        if converted.shape != (self.model.nu,):
+            raise ValueError(f"action must have shape ({self.model.nu},), got {converted.shape}")
+        return converted
 
     def _step_failed(self, code: int, action: np.ndarray, out: np.ndarray) -> int:
         """Raise for a bad action; refill the noise block and step again when it ran out."""

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import platform
 import subprocess
 import sys
 
@@ -91,6 +92,16 @@ def test_a_copied_env_steps_its_own_arm():
     assert np.array_equal(branch, [env.step(np.array([-8.0, 8.0]))[0] for _ in range(50)])  # same branch
 
 
+@pytest.mark.skipif(platform.machine().lower() not in ("x86_64", "amd64"), reason="x86-64 counter")
+def test_timing_the_physics_counts_cycles_and_changes_nothing():
+    plain, timed = PamArmEnv(), PamArmEnv()
+    timed._workspace.time_physics(True)
+    a, b = _rollout(plain, seed=5, steps=100), _rollout(timed, seed=5, steps=100)
+    assert np.array_equal(a[0], b[0]) and np.array_equal(a[1], b[1])
+    assert plain._ws[kernels.WS_PHYSICS_CYCLES] == 0
+    assert timed._ws[kernels.WS_PHYSICS_CYCLES] > 100 * 1000  # 300 mj_step are more than 1,000 cycles each
+
+
 def test_info_state_is_read_state_as_a_mapping():
     env = PamArmEnv(command="muscle")
     _, info = env.reset(seed=0)
@@ -116,13 +127,21 @@ def test_action_types_all_step_alike():
 
     voltages = [np.array([np.sin(k / 5) * 8, -4.0 + k / 10]) for k in range(30)]
     reference = run(lambda k: voltages[k].astype(np.float32))
+    def read_only(v):
+        v = v.astype(np.float32).astype(np.float64)
+        v.flags.writeable = False
+        return v
+
     for convert in (lambda v: v.astype(np.float32).astype(np.float64), lambda v: v.astype(np.float32).tolist(),
-                    lambda v: np.repeat(v.astype(np.float32), 2)[::2], lambda v: v.astype(np.float32)[None, :]):
+                    lambda v: np.repeat(v.astype(np.float32), 2)[::2], lambda v: v.astype(">f4"), read_only):
         assert np.array_equal(run(lambda k, c=convert: c(voltages[k])), reference)
     env = PamArmEnv()
     env.reset(seed=0)
     with pytest.raises(ValueError, match=r"action must have shape \(2,\), got \(3,\)"):
         env.step(np.zeros(3))
+    for batched in (np.zeros((1, 2), np.float32), np.zeros((1, 2))):
+        with pytest.raises(ValueError, match=r"action must have shape \(2,\), got \(1, 2\)"):
+            env.step(batched)
     with pytest.raises(ValueError, match="action contains NaN"):
         env.step([0.0, float("nan")])
     with pytest.raises(ValueError, match=r"action must be 2 voltages \[V\], got \['up', 'down'\]"):
