@@ -156,6 +156,12 @@ def env_benchmark(steps: int = 20_000, repeats: int = 10) -> dict:
     (the rest is the physics running slower between Python calls, i.e. caches), and
     ``overhead_bare`` the floor: a step that only makes the compiled call and returns an
     empty info.
+
+    ``overhead_in_step`` splits the env's own steps as a profiler would: the step counts
+    the CPU cycles it spends inside the physics calls (``Workspace.time_physics``), and the
+    rest of its time, as a fraction of that, is its overhead. Both parts are measured in
+    the same steps, so the machine's drift cancels; the median of the repeats, with
+    ``overhead_in_step_range`` their spread (None off x86-64).
     """
     import gymnasium as gym
 
@@ -218,14 +224,34 @@ def env_benchmark(steps: int = 20_000, repeats: int = 10) -> dict:
                 base.reset()
         return n / (time.perf_counter() - start)
 
+    def split_in_step(n):
+        """(seconds outside the physics) / (seconds inside it) over ``n`` of the env's own steps."""
+        from pamarm.envs import kernels
+
+        base._workspace.time_physics(True)
+        try:
+            base.reset(seed=0)
+            start, first = time.perf_counter(), kernels.cycles()
+            for action in pam_actions[:n]:
+                base.step(action)
+            seconds, cycles = time.perf_counter() - start, kernels.cycles() - first
+            inside = base._ws[kernels.WS_PHYSICS_CYCLES] / cycles * seconds
+        finally:
+            base._workspace.time_physics(False)
+        return (seconds - inside) / inside
+
     pam_actions, reacher_actions = sampled(pam, steps), sampled(reacher, steps)
     runs = {"pamarm": lambda: rate(pam, pam_actions), "reacher": lambda: rate(reacher, reacher_actions),
             "unwrapped": lambda: rate(base, pam_actions[:n_unwrapped]), "physics": lambda: physics(base, n_unwrapped),
             "own_work": lambda: without_physics(n_unwrapped), "bare": lambda: bare_step(n_unwrapped)}
+    timed = platform.machine().lower() in ("x86_64", "amd64")
     best = dict.fromkeys(runs, 0.0)
+    splits = []
     for _ in range(repeats):
         for name, run in runs.items():
             best[name] = max(best[name], run())
+        if timed:
+            splits.append(split_in_step(n_unwrapped))
     pam.close()
     reacher.close()
     physics_s = 1 / best["physics"]
@@ -235,7 +261,9 @@ def env_benchmark(steps: int = 20_000, repeats: int = 10) -> dict:
             "overhead": (1 / best["unwrapped"] - physics_s) / physics_s,
             "overhead_wrapped": (1 / best["pamarm"] - physics_s) / physics_s,
             "physics_us": 1e6 * physics_s, "own_work_us": 1e6 / best["own_work"],
-            "overhead_bare": (1 / best["bare"] - physics_s) / physics_s}
+            "overhead_bare": (1 / best["bare"] - physics_s) / physics_s,
+            "overhead_in_step": float(np.median(splits)) if splits else None,
+            "overhead_in_step_range": (min(splits), max(splits)) if splits else None}
 
 
 def playback_benchmark(samples: int = 1_000_000, workdir: str | None = None) -> dict:
@@ -351,6 +379,8 @@ def summary_table(results: dict) -> str:
         ("env overhead over its physics (its own step)", f"{100 * e['overhead']:.0f} % of {e['physics_us']:.1f} us",
          "<= 25 %"),
         ("env overhead over its physics, through gymnasium.make", f"{100 * e['overhead_wrapped']:.0f} %", ""),
+        ("env overhead, split inside its own steps (cycles in the physics)",
+         "n/a (not x86-64)" if e["overhead_in_step"] is None else f"{100 * e['overhead_in_step']:.0f} %", "<= 25 %"),
         (f"simulate real-time factor, in-process ({s['samples']:,} samples)", f"{s['in_process_rtf']:.0f}x",
          ">= 300x"),
         ("simulate real-time factor, end to end (process start included)", f"{s['end_to_end_rtf']:.0f}x", ">= 100x"),

@@ -34,6 +34,11 @@ def main() -> None:
           f"{100 * r['overhead_wrapped']:.0f} % through gymnasium.make; the env's step with its physics skipped "
           f"takes {r['own_work_us']:.2f} us ({100 * r['own_work_us'] / r['physics_us']:.0f} % of the physics); "
           f"a bare step (the compiled call alone, an empty info) has {100 * r['overhead_bare']:.0f} % overhead")
+    if r["overhead_in_step"] is not None:
+        low, high = r["overhead_in_step_range"]
+        print(f"split inside the env's own steps (CPU cycles in its physics calls vs the rest of the step): "
+              f"overhead {100 * r['overhead_in_step']:.0f} % of the physics (median; {100 * low:.0f}-{100 * high:.0f} %"
+              f" over {args.repeats} repeats)")
 
 
 if __name__ == "__main__":
