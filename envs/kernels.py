@@ -33,6 +33,9 @@ TASK_TRACK, TASK_REACH, TASK_FREE = 0, 1, 2
 MAX_NU = 4
 NOISE_BLOCK = 4096  # pressure-noise rows drawn from the env's np_random at a time
 
+# Whether Workspace.time_physics can read a time-stamp counter here.
+HAS_CYCLE_COUNTER = platform.machine().lower() in ("x86_64", "amd64")
+
 # Return codes of env_step besides the clipped count (>= 0).
 NONFINITE_ACTION, NOISE_EXHAUSTED, WRONG_SIZE = -1, -2, -3
 
@@ -120,7 +123,7 @@ class Workspace:
         A benchmark's instrument: it reads the x86-64 time-stamp counter (two reads per
         step, about 20 ns), so it is refused elsewhere. The count restarts at each episode.
         """
-        if on and platform.machine().lower() not in ("x86_64", "amd64"):
+        if on and not HAS_CYCLE_COUNTER:
             raise RuntimeError(f"timing the physics needs an x86-64 time-stamp counter; this is {platform.machine()}")
         self.idx[IDX_TIME_PHYSICS] = int(on)
 
@@ -229,7 +232,7 @@ def env_reset(buffer, out):
 
 
 _STEP_SIGNATURES = [numba.int64(numba.types.Array(dtype, 1, layout), numba.float64[::1], numba.float64[::1])
-                    for dtype, layout in ((numba.float64, "C"), (numba.float32, "C"), (numba.float32, "A"))]
+                    for dtype, layout in ((numba.float64, "C"), (numba.float32, "A"))]
 
 
 @numba.njit(_STEP_SIGNATURES, cache=True)
@@ -240,7 +243,7 @@ def env_step(action, buffer, out):
     reward, and the state vector in ``read_state`` order. Returns the
     number of clipped entries, or a negative code with nothing changed:
     ``NONFINITE_ACTION``, ``WRONG_SIZE``, or ``NOISE_EXHAUSTED`` (refill the noise, call again).
-    ``action`` must be a C-contiguous float64 or a float32 vector (anything else is a TypeError).
+    ``action`` must be a C-contiguous float64 or any float32 vector (anything else is a TypeError).
     """
     idx, ws = _split(buffer)
     nobs, nu = idx[IDX_NOBS], idx[IDX_NU]
@@ -295,6 +298,6 @@ def float32_step_entry():
     misread.
     """
     try:
-        return env_step.overloads[_STEP_SIGNATURES[2].args].entry_point
+        return env_step.overloads[_STEP_SIGNATURES[1].args].entry_point
     except (AttributeError, KeyError):  # a numba that keeps its overloads otherwise: dispatch as usual
         return env_step

@@ -47,7 +47,9 @@ class PamArmEnv(gym.Env):
     | ``"muscle"`` | 4 | ``u1a u1b u2a u2b``: one voltage per muscle ("a" turns its joint positive) | 0..10 V | 0..10 V |
 
     A voltage outside the range is clipped as a saturating valve would, and
-    ``info["action_clipped"]`` says so. A NaN or infinite action raises ``ValueError``.
+    ``info["action_clipped"]`` says so. Any array-like of ``nu`` numbers is taken (float32
+    vectors, what the action space samples, are the fastest); a NaN or infinite action, or
+    one of another shape, raises ``ValueError``.
 
     ## Observation space
 

@@ -165,6 +165,8 @@ def env_benchmark(steps: int = 20_000, repeats: int = 10) -> dict:
     """
     import gymnasium as gym
 
+    from pamarm.envs import kernels
+
     def rate(env, actions):
         env.reset(seed=0)
         start = time.perf_counter()
@@ -193,8 +195,6 @@ def env_benchmark(steps: int = 20_000, repeats: int = 10) -> dict:
 
     def without_physics(n):
         """The env's own work alone: its step with the physics substeps skipped."""
-        from pamarm.envs import kernels
-
         base.reset(seed=0)
         substeps = base._idx[kernels.IDX_SUBSTEPS]
         base._idx[kernels.IDX_SUBSTEPS] = 0
@@ -205,16 +205,15 @@ def env_benchmark(steps: int = 20_000, repeats: int = 10) -> dict:
 
     def bare_step(n):
         """The floor: only the env's compiled call per step, its whole output array returned, an empty info."""
-        from pamarm.envs import kernels
-
         base.reset(seed=0)
         buffer, size = base._step_plan[:2]
+        env_step = kernels.float32_step_entry()  # the env's own fast path: the actions are float32 vectors
 
         def step(action):
             out = np.empty(size)
-            if kernels.env_step(action, buffer, out) == kernels.NOISE_EXHAUSTED:
+            if env_step(action, buffer, out) == kernels.NOISE_EXHAUSTED:
                 base._draw_noise()
-                kernels.env_step(action, buffer, out)
+                env_step(action, buffer, out)
             return out, 0.0, False, False, {}
 
         start = time.perf_counter()
@@ -226,8 +225,6 @@ def env_benchmark(steps: int = 20_000, repeats: int = 10) -> dict:
 
     def split_in_step(n):
         """(seconds outside the physics) / (seconds inside it) over ``n`` of the env's own steps."""
-        from pamarm.envs import kernels
-
         base._workspace.time_physics(True)
         try:
             base.reset(seed=0)
@@ -244,13 +241,12 @@ def env_benchmark(steps: int = 20_000, repeats: int = 10) -> dict:
     runs = {"pamarm": lambda: rate(pam, pam_actions), "reacher": lambda: rate(reacher, reacher_actions),
             "unwrapped": lambda: rate(base, pam_actions[:n_unwrapped]), "physics": lambda: physics(base, n_unwrapped),
             "own_work": lambda: without_physics(n_unwrapped), "bare": lambda: bare_step(n_unwrapped)}
-    timed = platform.machine().lower() in ("x86_64", "amd64")
     best = dict.fromkeys(runs, 0.0)
     splits = []
     for _ in range(repeats):
         for name, run in runs.items():
             best[name] = max(best[name], run())
-        if timed:
+        if kernels.HAS_CYCLE_COUNTER:
             splits.append(split_in_step(n_unwrapped))
     pam.close()
     reacher.close()

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import platform
 import subprocess
 import sys
 
@@ -92,9 +91,12 @@ def test_a_copied_env_steps_its_own_arm():
     assert np.array_equal(branch, [env.step(np.array([-8.0, 8.0]))[0] for _ in range(50)])  # same branch
 
 
-@pytest.mark.skipif(platform.machine().lower() not in ("x86_64", "amd64"), reason="x86-64 counter")
 def test_timing_the_physics_counts_cycles_and_changes_nothing():
     plain, timed = PamArmEnv(), PamArmEnv()
+    if not kernels.HAS_CYCLE_COUNTER:
+        with pytest.raises(RuntimeError, match="needs an x86-64 time-stamp counter"):
+            timed._workspace.time_physics(True)
+        return
     timed._workspace.time_physics(True)
     a, b = _rollout(plain, seed=5, steps=100), _rollout(timed, seed=5, steps=100)
     assert np.array_equal(a[0], b[0]) and np.array_equal(a[1], b[1])
@@ -127,6 +129,7 @@ def test_action_types_all_step_alike():
 
     voltages = [np.array([np.sin(k / 5) * 8, -4.0 + k / 10]) for k in range(30)]
     reference = run(lambda k: voltages[k].astype(np.float32))
+
     def read_only(v):
         v = v.astype(np.float32).astype(np.float64)
         v.flags.writeable = False
