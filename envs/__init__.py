@@ -8,6 +8,7 @@ import gymnasium as gym
 
 from pamarm.envs.pam_arm import PamArmEnv
 from pamarm.envs.recorder import RerunRecorder
+from pamarm.envs.vector import PamArmVectorEnv
 
 ENV_ID = "pamarm/PamArm-v0"
 
@@ -25,7 +26,8 @@ def make_pam_arm(**kwargs: Any) -> gym.Env:
 def register() -> None:
     """Register ``pamarm/PamArm-v0`` with gymnasium (idempotent)."""
     if ENV_ID not in gym.registry:
-        gym.register(id=ENV_ID, entry_point="pamarm.envs:make_pam_arm")
+        gym.register(id=ENV_ID, entry_point="pamarm.envs:make_pam_arm",
+                     vector_entry_point="pamarm.envs.vector:PamArmVectorEnv")
 
 
-__all__ = ["ENV_ID", "PamArmEnv", "RerunRecorder", "make_pam_arm", "register"]
+__all__ = ["ENV_ID", "PamArmEnv", "PamArmVectorEnv", "RerunRecorder", "make_pam_arm", "register"]

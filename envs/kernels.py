@@ -38,6 +38,7 @@ HAS_CYCLE_COUNTER = platform.machine().lower() in ("x86_64", "amd64")
 
 # Return codes of env_step besides the clipped count (>= 0).
 NONFINITE_ACTION, NOISE_EXHAUSTED, WRONG_SIZE = -1, -2, -3
+VECTOR_EXHAUSTED = 1 << 40  # vector_step's flag for envs left unstepped (their noise ran out)
 
 # ws (float64). What the env remembers between steps (and the physics' cycle count, when timed):
 WS_ENCODER, WS_VELOCITY, WS_STEP, WS_NOISE_ROW, WS_PHYSICS_CYCLES = 0, 2, 4, 5, 6
@@ -301,3 +302,42 @@ def float32_step_entry():
         return env_step.overloads[_STEP_SIGNATURES[1].args].entry_point
     except (AttributeError, KeyError):  # a numba that keeps its overloads otherwise: dispatch as usual
         return env_step
+
+
+
+
+_VECTOR_SIGNATURES = [numba.int64(numba.types.Array(dtype, 2, layout), numba.float64[:, ::1], numba.float64[:, ::1],
+                                  numba.int64, numba.bool_[::1], numba.bool_[::1], numba.bool_[::1])
+                      for dtype, layout in ((numba.float64, "C"), (numba.float32, "A"))]
+
+
+@numba.njit(_VECTOR_SIGNATURES, cache=True)
+def vector_step(actions, buffers, out, episode_steps, skip, clipped, truncated):
+    """``env_step`` for each row of ``actions`` [V], on the env whose buffer is that row of ``buffers``.
+
+    Rows with ``skip`` set (envs being reset instead) are left alone. For each stepped env
+    it writes its output row (:func:`out_layout`), whether its action was clipped and
+    whether its episode has reached ``episode_steps``. Returns the number of envs that
+    reached it, plus ``VECTOR_EXHAUSTED`` when some env's noise block ran out (those did
+    not step: refill and step them one by one); or, having stepped none, ``-1 - i`` for
+    the first row ``i`` that is not all finite numbers.
+    """
+    n, nu = actions.shape
+    for i in range(n):
+        if not skip[i]:
+            for k in range(nu):
+                if not math.isfinite(actions[i, k]):
+                    return -1 - i
+    status = 0
+    for i in range(n):
+        clipped[i] = truncated[i] = False
+        if skip[i]:
+            continue
+        code = env_step(actions[i], buffers[i], out[i])
+        if code == NOISE_EXHAUSTED:
+            status |= VECTOR_EXHAUSTED
+        else:
+            clipped[i] = code > 0
+            truncated[i] = buffers[i, IDX_SIZE + WS_STEP] >= episode_steps
+            status += truncated[i]
+    return status
