@@ -76,8 +76,9 @@ class PamArmEnv(gym.Env):
     mapping (``pamarm.StateView``) over the vector the compiled step wrote, so no dict is
     built per step: ``info["state"]["q1"]`` is a float, ``dict(info["state"])`` equals
     ``read_state``'s dict and ``.vector`` is the raw vector. Its ``u1 u2`` (``u1a ...``)
-    are the applied, clipped voltages. In a vector env, ``infos["state"]`` holds one such
-    mapping per env.
+    are the applied, clipped voltages. In gymnasium's ``SyncVectorEnv`` and
+    ``AsyncVectorEnv``, ``infos["state"]`` holds one such mapping per env; in pamarm's
+    native vector env (below) it is an ``(n, 26)`` array (``(n, 28)`` per muscle).
 
     ## Rewards
 
@@ -126,6 +127,14 @@ class PamArmEnv(gym.Env):
 
     Drawn parameters are in ``info["randomised"]`` at reset, with the whole parameter set
     in ``info["params"]``.
+
+    ## Vector envs
+
+    ``gymnasium.make_vec("pamarm/PamArm-v0", num_envs=n, **kwargs)`` gives
+    ``pamarm.envs.PamArmVectorEnv``: n of these arms stepped by one compiled call, with
+    observations, rewards and truncations equal bit for bit to gymnasium's
+    ``SyncVectorEnv`` for the same seeds, at about twice its speed with 8 arms or more
+    (``BENCHMARKS.md``). ``vectorization_mode="sync"`` or ``"async"`` give gymnasium's own.
 
     ## Baseline
 

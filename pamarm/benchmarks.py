@@ -262,6 +262,46 @@ def env_benchmark(steps: int = 20_000, repeats: int = 10) -> dict:
             "overhead_in_step_range": (min(splits), max(splits)) if splits else None}
 
 
+def vector_env_benchmark(num_envs: int = 8, steps: int = 2_000, repeats: int = 5) -> dict:
+    """Steps per second per arm of ``num_envs`` arms: pamarm's native vector env vs gymnasium's SyncVectorEnv.
+
+    Both from ``gymnasium.make_vec`` (festo, ``track``), random actions drawn beforehand,
+    interleaved, best of ``repeats``; with the physics alone (``mj_step`` for one arm's
+    substeps, from Python) for each arm's overhead.
+    """
+    import gymnasium as gym
+
+    def rate(envs, actions):
+        envs.reset(seed=0)
+        start = time.perf_counter()
+        for action in actions:
+            envs.step(action)
+        return len(actions) * num_envs / (time.perf_counter() - start)
+
+    native = gym.make_vec("pamarm/PamArm-v0", num_envs=num_envs, vectorization_mode="vector_entry_point")
+    sync = gym.make_vec("pamarm/PamArm-v0", num_envs=num_envs, vectorization_mode="sync")
+    native.action_space.seed(0)
+    actions = [native.action_space.sample() for _ in range(steps)]
+    arm = native.unwrapped.envs[0]
+
+    def physics():
+        arm.reset(seed=0)
+        start = time.perf_counter()
+        for _ in range(steps):
+            mujoco.mj_step(arm.model, arm.data, nstep=arm.substeps)
+        return steps / (time.perf_counter() - start)
+
+    runs = {"native": lambda: rate(native, actions), "sync": lambda: rate(sync, actions), "physics": physics}
+    best = dict.fromkeys(runs, 0.0)
+    for _ in range(repeats):
+        for name, run in runs.items():
+            best[name] = max(best[name], run())
+    native.close()
+    sync.close()
+    return {"num_envs": num_envs, "native_steps_per_s": best["native"], "sync_steps_per_s": best["sync"],
+            "speedup": best["native"] / best["sync"], "overhead": best["physics"] / best["native"] - 1.0}
+
+
 def playback_benchmark(samples: int = 1_000_000, workdir: str | None = None) -> dict:
     """Seconds to turn a ``samples``-long festo trace into a ``.rrd`` (the trace is made first, not timed)."""
     import tempfile
@@ -345,6 +385,8 @@ def run_all(quick: bool = False, progress=None) -> dict:
     results["physics"] = physics_benchmark(steps=20_000 if quick else 100_000, repeats=3 if quick else 15)
     step("environment vs Reacher-v5")
     results["env"] = env_benchmark(steps=3_000 if quick else 20_000, repeats=2 if quick else 10)
+    step("native vector env vs SyncVectorEnv")
+    results["vector_env"] = vector_env_benchmark(steps=300 if quick else 2_000, repeats=2 if quick else 5)
     step("trace generation and reading")
     results["simulate"] = (simulate_benchmark(samples=28_000, episodes=4, episode_samples=14_000, repeats=1,
                                               read_samples=200_000) if quick else simulate_benchmark())
@@ -361,6 +403,7 @@ def summary_table(results: dict) -> str:
     """One Markdown table: each measure, its anchor measured in the same run, the ratio, the target."""
     p = {row["runner"]: row for row in results["physics"]}
     e, s, f, b = results["env"], results["simulate"], results["fuzzy"], results["playback"]
+    v = results["vector_env"]
     ident = results["identification"]
     ours = ident["pamarm MlpNarx, simulation focus (LM, analytic Jacobian)"]
     rows = [
@@ -377,6 +420,9 @@ def summary_table(results: dict) -> str:
         ("env overhead over its physics, through gymnasium.make", f"{100 * e['overhead_wrapped']:.0f} %", ""),
         ("env overhead, split inside its own steps (cycles in the physics)",
          "n/a (not x86-64)" if e["overhead_in_step"] is None else f"{100 * e['overhead_in_step']:.0f} %", "<= 25 %"),
+        (f"native vector env ({v['num_envs']} arms) vs SyncVectorEnv, steps/s per arm",
+         f"{v['speedup']:.2f}x ({v['native_steps_per_s']:,.0f} vs {v['sync_steps_per_s']:,.0f}); "
+         f"overhead {100 * v['overhead']:.0f} % per arm", ""),
         (f"simulate real-time factor, in-process ({s['samples']:,} samples)", f"{s['in_process_rtf']:.0f}x",
          ">= 300x"),
         ("simulate real-time factor, end to end (process start included)", f"{s['end_to_end_rtf']:.0f}x", ">= 100x"),

@@ -13,7 +13,7 @@ from __future__ import annotations
 import argparse
 
 import pamarm  # noqa: F401  (registers pamarm/PamArm-v0)
-from pamarm.benchmarks import env_benchmark, machine
+from pamarm.benchmarks import env_benchmark, machine, vector_env_benchmark
 
 
 def main() -> None:
@@ -39,6 +39,10 @@ def main() -> None:
         print(f"split inside the env's own steps (CPU cycles in its physics calls vs the rest of the step): "
               f"overhead {100 * r['overhead_in_step']:.0f} % of the physics (median; {100 * low:.0f}-{100 * high:.0f} %"
               f" over {args.repeats} repeats)")
+    v = vector_env_benchmark(steps=max(1, args.steps // 10), repeats=args.repeats)
+    print(f"native vector env ({v['num_envs']} arms, gymnasium.make_vec's default here): {v['native_steps_per_s']:,.0f} "
+          f"steps/s per arm, {v['speedup']:.2f}x SyncVectorEnv's {v['sync_steps_per_s']:,.0f}; its overhead per arm "
+          f"{100 * v['overhead']:.0f} % of the physics")
 
 
 if __name__ == "__main__":

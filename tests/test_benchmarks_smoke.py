@@ -25,6 +25,13 @@ def test_bench_script_prints_a_table():
     assert "| runner |" in out and "mujoco.rollout, 2 threads" in out
 
 
+def test_env_bench_script_prints_every_figure():
+    script = Path(__file__).resolve().parents[1] / "scripts" / "bench_env.py"
+    out = subprocess.run([sys.executable, str(script), "--steps", "300", "--repeats", "1"],
+                         capture_output=True, text=True, check=True).stdout
+    assert "| Reacher-v5 |" in out and "ratio pamarm / Reacher-v5:" in out and "native vector env (8 arms" in out
+
+
 def test_simulate_benchmark_measures_every_figure(tmp_path):
     from pamarm.benchmarks import simulate_benchmark
 
@@ -72,7 +79,7 @@ def test_pamarm_bench_quick_json_has_every_measure():
     out = subprocess.run([sys.executable, "-m", "pamarm", "bench", "--quick", "--json", "-q"],
                          capture_output=True, text=True, check=True).stdout
     results = json.loads(out)
-    assert {"physics", "env", "simulate", "identification", "fuzzy", "playback"} <= set(results)
+    assert {"physics", "env", "vector_env", "simulate", "identification", "fuzzy", "playback"} <= set(results)
     assert results["env"]["ratio"] > 0 and results["fuzzy"]["agree"] is True
     env = results["env"]
     # the env's step without its physics is a fraction of the step (several times apart: robust to noise)
@@ -80,3 +87,5 @@ def test_pamarm_bench_quick_json_has_every_measure():
     if env["overhead_in_step"] is not None:  # the physics is most of a step: several times the rest
         low, high = env["overhead_in_step_range"]
         assert 0 < low <= env["overhead_in_step"] <= high < 2
+    vector = results["vector_env"]
+    assert vector["num_envs"] == 8 and vector["native_steps_per_s"] > 0 and vector["sync_steps_per_s"] > 0
