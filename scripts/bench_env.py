@@ -1,6 +1,6 @@
 """Benchmark: env steps per second against gymnasium's Reacher-v5, side by side, random actions.
 
-    python scripts/bench_env.py [--steps N] [--repeats R]
+    python scripts/bench_env.py [--steps N] [--repeats R] [--arms 1 8 32]
 
 Also splits the env's step into physics (mj_step for the substeps) and the env's own work
 (action check, sensors, reward, state, info), the "overhead" the issue bounds at 25 % of the
@@ -20,6 +20,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--steps", type=int, default=20_000)
     parser.add_argument("--repeats", type=int, default=10)
+    parser.add_argument("--arms", type=int, nargs="+", default=[8], help="arm counts for the vector env comparison")
     args = parser.parse_args()
     r = env_benchmark(args.steps, args.repeats)
     print(f"machine: {machine()}")
@@ -39,10 +40,12 @@ def main() -> None:
         print(f"split inside the env's own steps (CPU cycles in its physics calls vs the rest of the step): "
               f"overhead {100 * r['overhead_in_step']:.0f} % of the physics (median; {100 * low:.0f}-{100 * high:.0f} %"
               f" over {args.repeats} repeats)")
-    v = vector_env_benchmark(steps=max(1, args.steps // 10), repeats=args.repeats)
-    print(f"native vector env ({v['num_envs']} arms, gymnasium.make_vec's default here): {v['native_steps_per_s']:,.0f} "
-          f"steps/s per arm, {v['speedup']:.2f}x SyncVectorEnv's {v['sync_steps_per_s']:,.0f}; its overhead per arm "
-          f"{100 * v['overhead']:.0f} % of the physics")
+    for arms in args.arms:
+        v = vector_env_benchmark(arms, steps=max(1, args.steps // 10), repeats=args.repeats)
+        label = f"{arms} arm{'s' if arms > 1 else ''}"
+        print(f"native vector env ({label}, gymnasium.make_vec's default here): {v['native_steps_per_s']:,.0f} "
+              f"steps/s per arm, {v['speedup']:.2f}x SyncVectorEnv's {v['sync_steps_per_s']:,.0f}; its overhead per "
+              f"arm {100 * v['overhead']:.0f} % of the physics")
 
 
 if __name__ == "__main__":
