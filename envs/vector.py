@@ -24,7 +24,8 @@ class PamArmVectorEnv(VectorEnv):
 
     - Autoreset: ``NEXT_STEP``, as gymnasium's vector envs. The step after an arm's
       episode ends resets that arm (reward 0, its action ignored).
-    - ``reset(seed=s)`` seeds arm ``i`` with ``s + i`` (or takes a list of seeds).
+    - ``reset(seed=s)`` seeds arm ``i`` with ``s + i`` (or takes a list of seeds);
+      ``options={"reset_mask": mask}`` resets only the arms ``mask`` selects.
     - Episodes end by truncation after ``episode_seconds``, or ``max_episode_steps``
       steps if given. There is no termination.
     - ``infos``: ``state`` is an ``(n, len(state_names))`` float array in
@@ -71,6 +72,7 @@ class PamArmVectorEnv(VectorEnv):
         self._autoreset = np.zeros(num_envs, dtype=np.bool_)  # the arms the next step resets
         self._resets_due = 0  # how many
         self._all_true = np.ones(num_envs, dtype=np.bool_)
+        self._observations: np.ndarray | None = None  # the last observations, for resets of some arms only
 
     def reset(self, *, seed: int | list[int | None] | None = None, options: dict | None = None):
         super().reset(seed=seed if isinstance(seed, int) else None)
@@ -80,14 +82,33 @@ class PamArmVectorEnv(VectorEnv):
             seeds = list(seed)
             if len(seeds) != self.num_envs:
                 raise ValueError(f"seed must be an int or {self.num_envs} seeds, got {len(seeds)}")
+        mask = self._reset_mask(options)
         out = np.zeros((self.num_envs, self._out_size))
         infos: dict[str, Any] = {}
         for i, env_seed in enumerate(seeds):
-            infos = self._reset_arm(i, out, infos, seed=env_seed, options=options)
-        self._autoreset[:] = False
-        self._resets_due = 0
-        infos["state"], infos["_state"] = out[:, self._state], self._all_true.copy()
-        return np.ascontiguousarray(out[:, self._obs]), infos
+            if mask[i]:
+                infos = self._reset_arm(i, out, infos, seed=env_seed, options=options)
+        obs = np.ascontiguousarray(out[:, self._obs])
+        if not mask.all():  # the arms not reset keep their last observation
+            obs[~mask] = self._observations[~mask]
+        self._observations = obs
+        self._autoreset[mask] = False
+        self._resets_due = int(self._autoreset.sum())
+        infos["state"], infos["_state"] = out[:, self._state], mask
+        return obs.copy(), infos
+
+    def _reset_mask(self, options: dict | None) -> np.ndarray:
+        """Which arms ``reset`` resets: all, or ``options["reset_mask"]`` as in ``SyncVectorEnv``."""
+        if not options or "reset_mask" not in options:
+            return self._all_true.copy()
+        mask = options["reset_mask"]
+        if not isinstance(mask, np.ndarray) or mask.dtype != np.bool_ or mask.shape != (self.num_envs,):
+            raise ValueError(f"options['reset_mask'] must be a bool array of shape ({self.num_envs},), got {mask!r}")
+        if not mask.any():
+            raise ValueError("options['reset_mask'] must reset at least one arm, got no True value")
+        if self._observations is None and not mask.all():
+            raise ValueError("the first reset must reset every arm: options['reset_mask'] has False values")
+        return mask.copy()
 
     def _reset_arm(self, i: int, out: np.ndarray, infos: dict, **reset_args: Any) -> dict:
         """Reset arm ``i`` into row ``i`` of ``out``; its reset info joins ``infos`` (but its state)."""
@@ -124,8 +145,9 @@ class PamArmVectorEnv(VectorEnv):
                 infos["tracking_error"], infos["_tracking_error"] = out[:, self._error], stepped.copy()
         self._autoreset = truncated
         self._resets_due = int(truncated.sum()) if status & kernels.VECTOR_EXHAUSTED else status
-        return (np.ascontiguousarray(out[:, self._obs]), out[:, self._reward].copy(), np.zeros(n, dtype=np.bool_),
-                truncated.copy(), infos)
+        self._observations = np.ascontiguousarray(out[:, self._obs])
+        return (self._observations.copy(), out[:, self._reward].copy(), np.zeros(n, dtype=np.bool_), truncated.copy(),
+                infos)
 
     def _as_actions(self, actions) -> np.ndarray:
         """``actions`` as an array the compiled step takes: float32 or float64, writable, shape (n, nu)."""

@@ -87,3 +87,26 @@ def test_native_vector_env_truncates_at_max_episode_steps_and_renders_each_arm()
     frames = envs.render()
     assert len(frames) == 2 and frames[0].shape == (120, 160, 3) and frames[0].std() > 0
     envs.close()
+
+
+def test_native_vector_env_resets_the_masked_arms_as_sync_does():
+    native = gym.make_vec(ENV_ID, num_envs=3, episode_seconds=0.1)
+    sync = gym.make_vec(ENV_ID, num_envs=3, vectorization_mode="sync", episode_seconds=0.1)
+    native.reset(seed=1)
+    sync.reset(seed=1)
+    rng = np.random.default_rng(0)
+    mask = np.array([True, False, True])
+    for step in range(60):
+        actions = rng.uniform(-12, 12, (3, 2)).astype(np.float32)
+        _assert_same_step(native.step(actions), sync.step(actions), step)
+        if step in (10, 40):  # mid-episode, and just after an autoreset
+            ours, our_info = native.reset(seed=step, options={"reset_mask": mask})
+            theirs, their_info = sync.reset(seed=step, options={"reset_mask": mask})
+            assert np.array_equal(ours, theirs) and np.array_equal(our_info["_state"], their_info["_state"])
+    for bad, message in ((np.array([1, 0, 1]), "must be a bool array of shape"),
+                         (np.zeros(3, dtype=np.bool_), "must reset at least one arm")):
+        with pytest.raises(ValueError, match=message):
+            native.reset(options={"reset_mask": bad})
+    fresh = PamArmVectorEnv(num_envs=3)
+    with pytest.raises(ValueError, match="the first reset must reset every arm"):
+        fresh.reset(options={"reset_mask": mask})
