@@ -5,6 +5,7 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
+from gymnasium.error import ResetNeeded
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
@@ -120,6 +121,8 @@ class PamArmVectorEnv(VectorEnv):
         return self._add_info(infos, {key: value for key, value in info.items() if key != "state"}, i)
 
     def step(self, actions):
+        if self._observations is None:
+            raise ResetNeeded("cannot call step() before reset() on the vector env")
         actions = self._as_actions(actions)
         n = self.num_envs
         out = np.empty((n, self._out_size))

@@ -56,6 +56,8 @@ def test_native_vector_env_refills_noise_like_the_single_env():
 
 def test_native_vector_env_bad_actions_and_arguments_are_named():
     envs = PamArmVectorEnv(num_envs=2)
+    with pytest.raises(gym.error.ResetNeeded, match="before reset"):
+        envs.step(np.zeros((2, 2)))
     envs.reset(seed=0)
     before = envs.envs[0].data.qpos.copy()
     with pytest.raises(ValueError, match=r"actions\[1\] contains NaN or infinite voltages"):
