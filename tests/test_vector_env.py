@@ -23,17 +23,23 @@ def _assert_same_step(native: tuple, reference: tuple, step: int) -> None:
             assert np.array_equal(ours[key], theirs[key]), (step, key)
 
 
+def _native_and_sync(num_envs: int, seed: int, **kwargs) -> tuple[gym.vector.VectorEnv, gym.vector.VectorEnv]:
+    """The native vector env and gymnasium's SyncVectorEnv of the same arms, both reset with ``seed``."""
+    native = gym.make_vec(ENV_ID, num_envs=num_envs, **kwargs)
+    sync = gym.make_vec(ENV_ID, num_envs=num_envs, vectorization_mode="sync", **kwargs)
+    ours, our_info = native.reset(seed=seed)
+    theirs, their_info = sync.reset(seed=seed)
+    assert np.array_equal(ours, theirs)
+    assert np.array_equal(our_info["state"], np.array([view.vector for view in their_info["state"]]))
+    return native, sync
+
+
 @pytest.mark.parametrize("kwargs", [{"episode_seconds": 0.1, "randomise": True},
                                     {"episode_seconds": 0.05, "task": "free", "command": "muscle"},
                                     {"profile": "anh", "task": "reach", "episode_seconds": 0.2}])
 def test_native_vector_env_equals_sync_vector_env_bit_for_bit(kwargs):
-    native = gym.make_vec(ENV_ID, num_envs=3, **kwargs)
-    sync = gym.make_vec(ENV_ID, num_envs=3, vectorization_mode="sync", **kwargs)
+    native, sync = _native_and_sync(3, seed=3, **kwargs)
     assert isinstance(native.unwrapped, PamArmVectorEnv)  # the default vectorisation
-    first, first_info = native.reset(seed=3)
-    reference, reference_info = sync.reset(seed=3)
-    assert np.array_equal(first, reference)
-    assert np.array_equal(first_info["state"], np.array([view.vector for view in reference_info["state"]]))
     rng = np.random.default_rng(0)
     for step in range(150):  # several autoresets: the episodes are 17-67 steps long
         actions = rng.uniform(-12, 12, native.action_space.shape).astype(np.float32)
@@ -43,10 +49,7 @@ def test_native_vector_env_equals_sync_vector_env_bit_for_bit(kwargs):
 
 
 def test_native_vector_env_refills_noise_like_the_single_env():
-    native = gym.make_vec(ENV_ID, num_envs=2, episode_seconds=30.0)
-    sync = gym.make_vec(ENV_ID, num_envs=2, vectorization_mode="sync", episode_seconds=30.0)
-    native.reset(seed=8)
-    sync.reset(seed=8)
+    native, sync = _native_and_sync(2, seed=8, episode_seconds=30.0)
     actions = np.tile(np.array([[4.0, -2.0]]), (2, 1))  # float64 actions take the other compiled path
     for step in range(kernels.NOISE_BLOCK + 20):
         ours, theirs = native.step(actions), sync.step(actions)
@@ -92,10 +95,7 @@ def test_native_vector_env_truncates_at_max_episode_steps_and_renders_each_arm()
 
 
 def test_native_vector_env_resets_the_masked_arms_as_sync_does():
-    native = gym.make_vec(ENV_ID, num_envs=3, episode_seconds=0.1)
-    sync = gym.make_vec(ENV_ID, num_envs=3, vectorization_mode="sync", episode_seconds=0.1)
-    native.reset(seed=1)
-    sync.reset(seed=1)
+    native, sync = _native_and_sync(3, seed=1, episode_seconds=0.1)
     rng = np.random.default_rng(0)
     mask = np.array([True, False, True])
     for step in range(60):
