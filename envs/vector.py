@@ -61,11 +61,7 @@ class PamArmVectorEnv(VectorEnv):
         self.observation_space = batch_space(first.observation_space, num_envs)
         self.action_space = batch_space(first.action_space, num_envs)
         self.state_names = first._state_layout.names
-        # every arm's buffer becomes a row of one array, so one call reaches them all
-        self._buffers = np.stack([env._workspace.buffer for env in self.envs])
-        for i, env in enumerate(self.envs):
-            env._workspace.buffer = self._buffers[i]
-            env._attach()
+        self._share_buffers()
         self._obs, self._error, self._reward, state_at = kernels.out_layout(first.observation_space.shape[0])
         self._state = slice(state_at, state_at + len(self.state_names))
         self._out_size = first._out_size
@@ -74,6 +70,18 @@ class PamArmVectorEnv(VectorEnv):
         self._resets_due = 0  # how many
         self._all_true = np.ones(num_envs, dtype=np.bool_)
         self._observations: np.ndarray | None = None  # the last observations, for resets of some arms only
+
+    def _share_buffers(self) -> None:
+        """Make every arm's buffer a row of one array, so that one call reaches them all."""
+        self._buffers = np.stack([env._workspace.buffer for env in self.envs])
+        for i, env in enumerate(self.envs):
+            env._workspace.buffer = self._buffers[i]
+            env._attach()
+
+    def __setstate__(self, state: dict) -> None:
+        """A copied or unpickled vector env steps its own arms (each re-attached by its ``PamArmEnv``)."""
+        self.__dict__.update(state)
+        self._share_buffers()
 
     def reset(self, *, seed: int | list[int | None] | None = None, options: dict | None = None):
         super().reset(seed=seed if isinstance(seed, int) else None)

@@ -112,3 +112,18 @@ def test_native_vector_env_resets_the_masked_arms_as_sync_does():
     fresh = PamArmVectorEnv(num_envs=3)
     with pytest.raises(ValueError, match="the first reset must reset every arm"):
         fresh.reset(options={"reset_mask": mask})
+
+
+def test_a_copied_vector_env_steps_its_own_arms():
+    import copy
+
+    envs = PamArmVectorEnv(num_envs=2)
+    envs.reset(seed=0)
+    actions = np.array([[5.0, -3.0], [-2.0, 4.0]])
+    for _ in range(20):
+        envs.step(actions)
+    twin = copy.deepcopy(envs)
+    before = [env.data.qpos.copy() for env in envs.envs]
+    branch = [twin.step(-actions)[0] for _ in range(20)]
+    assert all(np.array_equal(env.data.qpos, q) for env, q in zip(envs.envs, before, strict=True))
+    assert np.array_equal(branch, [envs.step(-actions)[0] for _ in range(20)])  # the same branch
