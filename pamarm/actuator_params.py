@@ -81,7 +81,7 @@ def pack(values: Mapping[str, Any], muscles: list[dict[str, float]], u_neutral: 
         "c_rho": values["valve_conductance"] * RHO0,
         "b_crit": values["critical_ratio"],
         "u_span": values["valve_span"],
-        "u_dead": values["valve_deadband"],
+        "u_dead": values["valve_deadband"] - values["valve_underlap"],  # the spool's signed lap
         "n_poly": values["polytropic_index"],
         "RT": R_AIR * values["air_temperature"],
         "V_dead": values["dead_volume"],

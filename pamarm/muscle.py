@@ -140,17 +140,19 @@ def orifice_flow(prm, p_up, p_down):
 
 
 @numba.njit(cache=True, error_model="numpy")
-def spool(prm, j, u):
-    """Signed opening [-1, 1] of muscle ``j``'s flow valve at voltage ``u``: + fills, - vents."""
+def valve_openings(prm, j, u):
+    """Openings [0, 1] of muscle ``j``'s flow valve at voltage ``u``: to the supply (fills), to the exhaust (vents).
+
+    The spool's lap ``u_dead`` [V] sets the centre: positive (overlap, a deadband) closes
+    both paths there; negative (underlap) leaves both partly open, so the pressure settles
+    where filling and venting balance instead of integrating the voltage.
+    """
     base = MUSCLE0 + j * MUSCLE_STRIDE
     x = prm[base + _M_C] * (u - prm[base + _M_U_CENTER]) / prm[_U_SPAN]
-    dead = prm[_U_DEAD] / prm[_U_SPAN]
-    mag = (abs(x) - dead) / (1.0 - dead)
-    if mag <= 0.0:
-        return 0.0
-    if mag > 1.0:
-        mag = 1.0
-    return mag if x > 0.0 else -mag
+    lap = prm[_U_DEAD] / prm[_U_SPAN]
+    fill = min(max((x - lap) / (1.0 - lap), 0.0), 1.0)
+    vent = min(max((-x - lap) / (1.0 - lap), 0.0), 1.0)
+    return fill, vent
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -166,14 +168,13 @@ def pressure_rate(prm, j, u, p, eps, eps_rate):
     """dp/dt [Pa/s] of muscle ``j`` under (delayed) voltage ``u``."""
     if prm[_VALVE_FLOW] == 0.0:
         return (commanded_pressure(prm, j, u) - p) / prm[_TAU]
-    opening = spool(prm, j, u)
+    fill, vent = valve_openings(prm, j, u)
     p_abs = p + P_ATM
-    if opening > 0.0:
-        mdot = opening * orifice_flow(prm, prm[_P_SUPPLY] + P_ATM, p_abs)
-    elif opening < 0.0:
-        mdot = opening * orifice_flow(prm, p_abs, P_ATM)
-    else:
-        mdot = 0.0
+    mdot = 0.0
+    if fill > 0.0:
+        mdot += fill * orifice_flow(prm, prm[_P_SUPPLY] + P_ATM, p_abs)
+    if vent > 0.0:
+        mdot -= vent * orifice_flow(prm, p_abs, P_ATM)
     v = volume(prm, eps)
     n = prm[_N_POLY]
     return n * prm[_RT] * mdot / v - n * p_abs / v * volume_slope(prm, eps) * eps_rate

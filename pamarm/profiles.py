@@ -88,6 +88,8 @@ _COMMON: tuple[Parameter, ...] = (
     _p("critical_ratio", 0.3, "", 0.0, 0.99, "[paper]", "critical pressure ratio b (ISO 6358)"),
     _p("valve_span", 5.0, "V", 0.1, 100.0, "[seed]", "voltage from centre to full opening of a flow valve"),
     _p("valve_deadband", 0.0, "V", 0.0, 5.0, "[choice]", "voltage around the centre with the spool still closed"),
+    _p("valve_underlap", 0.0, "V", 0.0, 5.0, "[choice]",
+       "voltage around the centre over which the spool leaks to both supply and exhaust (self-regulating pressure)"),
     _p("polytropic_index", 1.2, "", 1.0, 1.4, "[paper]", "polytropic exponent n of the chamber air"),
     _p("air_temperature", 293.15, "K", 200.0, 400.0, "[choice]", "air temperature"),
     _p("dead_volume", 10e-6, "m^3", 1e-7, 1e-3, "[choice]", "tubing and fitting volume added to the muscle's"),
@@ -187,6 +189,9 @@ def _check_consistency(v: Mapping[str, Any]) -> None:
         raise ValueError(f"muscle_u_min ({v['muscle_u_min']} V) must be below muscle_u_max ({v['muscle_u_max']} V)")
     if v["valve_deadband"] >= v["valve_span"]:
         raise ValueError(f"valve_deadband ({v['valve_deadband']} V) must be below valve_span ({v['valve_span']} V)")
+    if v["valve_deadband"] > 0 and v["valve_underlap"] > 0:
+        raise ValueError(f"a spool has a deadband or an underlap, not both: valve_deadband {v['valve_deadband']} V, "
+                         f"valve_underlap {v['valve_underlap']} V")
     substeps = v["sample_period"] / v["timestep"]
     if abs(substeps - round(substeps)) > 1e-9 or round(substeps) < 1:
         raise ValueError(

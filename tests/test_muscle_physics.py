@@ -76,6 +76,32 @@ def test_steady_state_angle_rises_monotonically_with_voltage(festo, joint):
     assert finals[3] == pytest.approx(0.0, abs=1e-9)
 
 
+def test_an_underlapped_flow_valve_makes_the_anh_arm_self_regulating():
+    # zero-lap spool: the angle integrates the voltage, so small and large steps end alike
+    # at the joint's far end; an underlap leaks to supply and exhaust, so each voltage has
+    # its own steady angle, rising with it
+    def finals(model):
+        return [step_response(model, 1, volts, duration=20.0, step_time=0.0).signals["q1"][-1]
+                for volts in (5.3, 5.7, 6.5)]
+
+    integrating = np.degrees(finals(pamarm.load_model("anh")))
+    regulating = np.degrees(finals(pamarm.load_model("anh", valve_underlap=2.0)))
+    assert np.ptp(integrating) < 1.0 and integrating[0] > 30.0, integrating
+    assert np.all(np.diff(regulating) > 5.0) and regulating[0] < 15.0, regulating
+    with pytest.raises(ValueError, match="a deadband or an underlap, not both"):
+        pamarm.load_model("anh", valve_underlap=1.0, valve_deadband=0.5)
+
+
+def test_valve_openings_without_underlap_are_one_path_at_a_time(anh):
+    prm = anh.actuator_user[0]
+    for u in np.linspace(0.0, 10.0, 41):
+        fill, vent = muscle.valve_openings(prm, 0, u)
+        assert 0.0 <= fill <= 1.0 and 0.0 <= vent <= 1.0 and fill * vent == 0.0
+    underlapped = pamarm.load_model("anh", valve_underlap=1.0).actuator_user[0]
+    fill, vent = muscle.valve_openings(underlapped, 0, 5.0)
+    assert fill == vent == pytest.approx(0.2 / 1.2)  # both partly open at the centre
+
+
 def _staircase_loop_at_zero(hysteresis: bool, hold: float = 8.0) -> float:
     """Angle [deg] at 0 V after coming down from +6 V minus after coming up from -6 V."""
     model = pamarm.load_model("festo", hysteresis=hysteresis)
