@@ -25,7 +25,8 @@ def _info(args: argparse.Namespace) -> int:
     return 0
 
 
-def _parse_overrides(items: Sequence[str]) -> dict[str, object]:
+def parse_overrides(items: Sequence[str]) -> dict[str, object]:
+    """``NAME=VALUE`` strings (``--set``) as parameter overrides: true/false, numbers, else text."""
     overrides: dict[str, object] = {}
     for item in items:
         name, sep, raw = item.partition("=")
@@ -46,7 +47,7 @@ def _step(args: argparse.Namespace) -> int:
     import pamarm
     from pamarm.response import step_response
 
-    model = pamarm.load_model(args.profile, **_parse_overrides(args.set))
+    model = pamarm.load_model(args.profile, **parse_overrides(args.set))
     response = step_response(model, args.joint, args.volts, duration=args.duration, step_time=args.settle)
     j = args.joint
     s = response.signals
@@ -70,8 +71,8 @@ def _simulate(args: argparse.Namespace) -> int:
     from pamarm.simulate import load_inputs, simulate_many
 
     profile = args.profile or (PRESETS[args.preset].profile if args.preset else "festo")
-    params = _parse_overrides(args.param)
-    kwargs: dict[str, object] = {"profile": profile, "command": args.command, "overrides": _parse_overrides(args.set),
+    params = parse_overrides(args.param)
+    kwargs: dict[str, object] = {"profile": profile, "command": args.command, "overrides": parse_overrides(args.set),
                                  "foxglove": args.foxglove}
     if args.input:
         if args.preset or args.signal or params:

@@ -1,6 +1,6 @@
 """Reproduce seed 000's MISO NARX fuzzy identification on the simulated anh arm.
 
-    python scripts/reproduce_seed000.py [--out docs/figures] [--report REPRODUCTION.md] [--quick]
+    python scripts/reproduce_seed000.py [--out docs/figures] [--report REPRODUCTION.md] [--quick] [--set NAME=VALUE]
 
 The ``seed000`` preset (PRBS on both joints, 4.3-5.7 V and 4.5-5.5 V, 0.025-0.2 Hz, 80 s)
 on the anh arm; training on 40-80 s, validation on 0-40 s as in the paper. Forward models
@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from pamarm import trace
+from pamarm.cli import parse_overrides
 from pamarm.identification import FuzzyNarx, error_band, fitness
 from pamarm.reporting import image_links, reproduction_parser, write_section
 from pamarm.simulate import simulate
@@ -115,10 +116,12 @@ def figures(rows: list[dict], t: np.ndarray, out: Path) -> list[Path]:
     return paths
 
 
-def report(rows: list[dict], paths: list[Path], seconds: float, report_dir: Path) -> str:
+def report(rows: list[dict], paths: list[Path], seconds: float, report_dir: Path, settings: list[str]) -> str:
+    command = " ".join(["python scripts/reproduce_seed000.py", *(f"--set {item}" for item in settings)])
+    arm = "the anh arm" + (f" with {', '.join(settings)}" if settings else "")
     lines = [BEGIN, "## Seed 000: MISO NARX fuzzy models tuned by the modified GA", "",
-             f"Command: `python scripts/reproduce_seed000.py` ({len(rows)} GA runs, {seconds:.0f} s on this 2-core "
-             "machine). The `seed000` preset on the anh arm, 80 s at 10 ms; training on 40-80 s, validation on 0-40 s. "
+             f"Command: `{command}` ({len(rows)} GA runs, {seconds:.0f} s on this 2-core "
+             f"machine). The `seed000` preset on {arm}, 80 s at 10 ms; training on 40-80 s, validation on 0-40 s. "
              "Population 40; 150 generations forward, 100 inverse; first-order (WLS) consequents for NARX11 and "
              "NARX22, zero-order for UUdot. Fitness = 1e4 / MSE of the free run on the training half, in deg "
              "(forward) or V (inverse); band = max |error| of the free run on the validation half.", "",
@@ -140,17 +143,20 @@ def report(rows: list[dict], paths: list[Path], seconds: float, report_dir: Path
 
 def main() -> None:
     parser = reproduction_parser(__doc__)
+    parser.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
+                        help="override an anh arm parameter (repeatable), e.g. --set valve_underlap=2")
     args = parser.parse_args()
     out, report_path = Path(args.out), Path(args.report)
     out.mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()
     with tempfile.TemporaryDirectory() as tmp:
-        data = trace.read(simulate(Path(tmp) / "seed000.mcap", "anh", "seed000", seed=1))
+        data = trace.read(simulate(Path(tmp) / "seed000.mcap", "anh", "seed000", seed=1,
+                                   overrides=parse_overrides(args.set)))
     generations = {"forward": 4, "inverse": 3} if args.quick else {"forward": 150, "inverse": 100}
     rows = run(data, generations, args.quiet)
     half = len(data) // 2
     paths = figures(rows, data.t[:half], out)
-    section = report(rows, paths, time.perf_counter() - start, report_path.resolve().parent)
+    section = report(rows, paths, time.perf_counter() - start, report_path.resolve().parent, args.set)
     write_section(report_path, BEGIN, END, section, "# Reproductions of the seed papers")
     print(f"wrote {report_path} and {len(paths)} figures in {out}")
 
