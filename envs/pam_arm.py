@@ -78,7 +78,7 @@ class PamArmEnv(gym.Env):
     ``read_state``'s dict and ``.vector`` is the raw vector. Its ``u1 u2`` (``u1a ...``)
     are the applied, clipped voltages. In gymnasium's ``SyncVectorEnv`` and
     ``AsyncVectorEnv``, ``infos["state"]`` holds one such mapping per env; in pamarm's
-    native vector env (below) it is an ``(n, 26)`` array (``(n, 28)`` per muscle).
+    native vector env (below) it is an ``(n, 24)`` array (``(n, 26)`` per muscle).
 
     ## Rewards
 

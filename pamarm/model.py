@@ -304,7 +304,7 @@ class StateView(Mapping):
     """A read-only mapping from ``read_state``'s names to the values [SI] of one state vector.
 
     The env hands one out per step in ``info["state"]``: a view over the state vector its
-    compiled step already wrote into ``buffer`` (where ``layout`` says), so no dict of 26
+    compiled step already wrote into ``buffer`` (where ``layout`` says), so no dict of 24
     floats is built per step. ``dict(view)`` gives what ``read_state`` returns, and
     ``view.vector`` the float64 vector in name order.
     """
