@@ -134,7 +134,8 @@ class PamArmEnv(gym.Env):
     ``pamarm.envs.PamArmVectorEnv``: n of these arms stepped by one compiled call, with
     observations, rewards and truncations equal bit for bit to gymnasium's
     ``SyncVectorEnv`` for the same seeds, at about twice its speed with 8 arms or more
-    (``BENCHMARKS.md``). ``vectorization_mode="sync"`` or ``"async"`` give gymnasium's own.
+    (``BENCHMARKS.md``). ``vectorization_mode="sync"`` or ``"async"`` give gymnasium's own,
+    and are needed to wrap each arm (``make_vec``'s ``wrappers``).
 
     ## Baseline
 

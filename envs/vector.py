@@ -17,7 +17,8 @@ class PamArmVectorEnv(VectorEnv):
     """``num_envs`` arms of ``PamArmEnv(**kwargs)``, stepped together in one compiled call.
 
     ``gymnasium.make_vec("pamarm/PamArm-v0", num_envs=n)`` builds it (its default
-    vectorisation; ``vectorization_mode="sync"`` or ``"async"`` still give gymnasium's own).
+    vectorisation; ``vectorization_mode="sync"`` or ``"async"`` still give gymnasium's own,
+    and are needed to wrap each arm with ``make_vec``'s ``wrappers``).
     Each arm is a full ``PamArmEnv`` with its own model, data and random stream, so the
     observations, rewards and truncations equal ``SyncVectorEnv``'s bit for bit for the
     same seeds; only the step differs: one numba call runs every arm's step, instead of a
