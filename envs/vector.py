@@ -49,10 +49,10 @@ class PamArmVectorEnv(VectorEnv):
         if kwargs.get("render_mode") == "human":
             raise ValueError("render_mode='human' is not offered by the vector env; use 'rgb_array', or "
                              "vectorization_mode='sync' for one window per arm")
-        self.envs = [PamArmEnv(**kwargs) for _ in range(num_envs)]
-        first = self.envs[0]
         if max_episode_steps is not None and (int(max_episode_steps) != max_episode_steps or max_episode_steps < 1):
             raise ValueError(f"max_episode_steps must be a whole number >= 1, got {max_episode_steps!r}")
+        self.envs = [PamArmEnv(**kwargs) for _ in range(num_envs)]
+        first = self.envs[0]
         self.episode_steps = first.episode_steps if max_episode_steps is None else int(max_episode_steps)
         self.num_envs = num_envs
         self.render_mode = first.render_mode
@@ -182,7 +182,7 @@ class PamArmVectorEnv(VectorEnv):
         for i in np.flatnonzero((noise_row >= kernels.NOISE_BLOCK) & ~self._autoreset):
             env = self.envs[i]
             env._draw_noise()
-            code = kernels.env_step(np.ascontiguousarray(actions[i]), env._buffer, out[i])
+            code = kernels.env_step(actions[i], env._buffer, out[i])  # a row: as contiguous as its matrix
             clipped[i], truncated[i] = code > 0, env.steps_taken >= self.episode_steps
 
     def render(self) -> tuple[np.ndarray, ...] | None:
