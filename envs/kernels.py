@@ -290,6 +290,13 @@ def env_step(action, buffer, out):
     return clipped
 
 
+@numba.cfunc(numba.int64(numba.types.CPointer(numba.float64), numba.int64, numba.types.CPointer(numba.float64),
+                         numba.int64, numba.types.CPointer(numba.float64), numba.int64), cache=True)
+def raw_step(action, nu, buffer, buffer_size, out, out_size):
+    """``env_step`` on raw pointers, for C callers (``pamarm._step_core``): ``nu`` voltages, the buffer, ``out``."""
+    return env_step(carray(action, nu), carray(buffer, buffer_size), carray(out, out_size))
+
+
 def float32_step_entry():
     """``env_step``'s compiled entry for float32 vectors of any stride, without numba's dispatch.
 
@@ -302,8 +309,6 @@ def float32_step_entry():
         return env_step.overloads[_STEP_SIGNATURES[1].args].entry_point
     except (AttributeError, KeyError):  # a numba that keeps its overloads otherwise: dispatch as usual
         return env_step
-
-
 
 
 _VECTOR_SIGNATURES = [numba.int64(numba.types.Array(dtype, 2, layout), numba.float64[:, ::1], numba.float64[:, ::1],

@@ -10,17 +10,32 @@ import gymnasium as gym
 import mujoco
 import numpy as np
 from gymnasium import spaces
+from gymnasium.error import ResetNeeded
 
 import pamarm
 from pamarm import randomisation
 from pamarm.envs import kernels
 from pamarm.model import StateLayout, StateView, model_params, state_index
 
+try:  # the step's packaging in C (setup.py builds it where a compiler is; else the Python path below)
+    from pamarm._step_core import StepCore
+except ImportError:
+    StepCore = None
+
 TASKS = ("track", "reach", "free")
 _BAND = (0.025, 0.2)  # Hz: the seed 000 arm's rehabilitation band
 _env_step = kernels.env_step
 _env_step_float32 = kernels.float32_step_entry()
 _ndarray, _FLOAT32, _empty = np.ndarray, np.dtype(np.float32), np.empty
+
+
+def _no_fast_step(action) -> None:
+    """Stands in for ``StepCore.step`` where the extension is missing: always the Python path."""
+    return None
+
+
+def _refuse_before_reset(action) -> None:
+    raise ResetNeeded("cannot call step() before reset(): the episode's reference, sensors and noise start there")
 
 
 class PamArmEnv(gym.Env):
@@ -181,6 +196,7 @@ class PamArmEnv(gym.Env):
         self.effort_weight = float(effort_weight)
         self.render_mode, self.width, self.height = render_mode, int(width), int(height)
         self._renderer = None
+        self._episode_begun = False
         self._build(self.overrides)
         self.episode_seconds = float(episode_seconds)
         self.episode_steps = max(1, round(self.episode_seconds / self.period))
@@ -228,13 +244,26 @@ class PamArmEnv(gym.Env):
         self._obs, self._error, self._reward, state_at = kernels.out_layout(n_obs)
         self._state_layout = StateLayout.at(index.names, state_at)
         self._out_size = state_at + len(index.names)
-        # everything step() reads, in one attribute: each attribute lookup costs as much as a numpy slice
+        # everything _step_python() reads, in one attribute: each attribute lookup costs as much as a numpy slice
         self._step_plan = (self._buffer, self._out_size, self._state_layout, self._obs, self._error, self._reward,
-                           self.task != "free", self.render_mode == "human")
+                           self.task != "free")
+        self._human = self.render_mode == "human"
+        self._core = None if StepCore is None else StepCore(
+            kernels.raw_step.address, self._buffer, self.model.nu, self._out_size, n_obs, self._error.start,
+            self._reward, self._state_layout, StateView, self.task != "free")
+        self._arm_step()
+
+    def _arm_step(self) -> None:
+        """Point ``step`` at the C core (or straight at the Python path), once an episode has begun."""
+        if not self._episode_begun:
+            self._fast_step = _refuse_before_reset
+        else:
+            self._fast_step = _no_fast_step if self._core is None else self._core.step
 
     def __getstate__(self) -> dict:
         state = self.__dict__.copy()
         state["_renderer"] = None  # a window or GL context is not copied; the copy opens its own
+        state["_core"] = state["_fast_step"] = None  # they hold this env's buffer address: _attach makes the copy's
         return state
 
     def __setstate__(self, state: dict) -> None:
@@ -284,12 +313,29 @@ class PamArmEnv(gym.Env):
         out = np.empty(self._out_size)
         kernels.env_reset(self._buffer, out)
         info = {"state": StateView(out, self._state_layout), "randomised": dict(self._drawn), "params": dict(self.params)}
+        if not self._episode_begun:
+            self._episode_begun = True
+            self._arm_step()
         if self.render_mode == "human":
             self.render()
         return out[self._obs], info
 
     def step(self, action):
-        buffer, size, state_layout, obs, error, reward, tracking, human = self._step_plan
+        result = self._fast_step(action)  # the compiled core, or None: Python's path below takes the action
+        if result is None:
+            result = self._step_python(action)
+        if self._human:
+            self.render()
+        return result
+
+    @property
+    def compiled_step(self) -> bool:
+        """Whether ``step`` packages its results in C (``pamarm._step_core``) rather than in Python."""
+        return self._core is not None
+
+    def _step_python(self, action):
+        """``step`` without the C core: any array-like action, the errors, the noise refills. Same results."""
+        buffer, size, state_layout, obs, error, reward, tracking = self._step_plan
         out = _empty(size)
         # gymnasium's Box samples are float32 vectors: exactly what the direct entry may be given
         if type(action) is _ndarray and action.dtype is _FLOAT32 and action.ndim == 1:
@@ -305,8 +351,6 @@ class PamArmEnv(gym.Env):
         info = {"state": StateView(out, state_layout), "action_clipped": clipped > 0}
         if tracking:
             info["tracking_error"] = out[error]
-        if human:
-            self.render()
         return out[obs], out.item(reward), False, False, info
 
     def _as_action(self, action) -> np.ndarray:

@@ -300,19 +300,31 @@ class StateLayout(NamedTuple):
         return cls(names, start, {name: start + i for i, name in enumerate(names)})
 
 
-class StateView(Mapping):
+try:  # the env's compiled step core makes views without calling Python (setup.py builds it)
+    from pamarm._step_core import StateViewBase as _StateViewBase
+except ImportError:
+    class _StateViewBase:
+        """``StateView``'s two fields, where ``pamarm._step_core`` was not compiled."""
+
+        __slots__ = ("_buffer", "_layout")
+
+        def __init__(self, buffer: np.ndarray, layout: StateLayout):
+            self._buffer, self._layout = buffer, layout
+
+
+class StateView(_StateViewBase, Mapping):
     """A read-only mapping from ``read_state``'s names to the values [SI] of one state vector.
 
-    The env hands one out per step in ``info["state"]``: a view over the state vector its
-    compiled step already wrote into ``buffer`` (where ``layout`` says), so no dict of 24
-    floats is built per step. ``dict(view)`` gives what ``read_state`` returns, and
-    ``view.vector`` the float64 vector in name order.
+    ``StateView(buffer, layout)``. The env hands one out per step in ``info["state"]``: a
+    view over the state vector its compiled step already wrote into ``buffer`` (where
+    ``layout`` says), so no dict of 24 floats is built per step. ``dict(view)`` gives what
+    ``read_state`` returns, and ``view.vector`` the float64 vector in name order.
     """
 
-    __slots__ = ("_buffer", "_layout")
+    __slots__ = ()
 
-    def __init__(self, buffer: np.ndarray, layout: StateLayout):
-        self._buffer, self._layout = buffer, layout
+    def __reduce__(self):
+        return StateView, (self._buffer, self._layout)
 
     @property
     def names(self) -> tuple[str, ...]:
