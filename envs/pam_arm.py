@@ -63,8 +63,8 @@ class PamArmEnv(gym.Env):
 
     A voltage outside the range is clipped as a saturating valve would, and
     ``info["action_clipped"]`` says so. Any array-like of ``nu`` numbers is taken (float32
-    vectors, what the action space samples, are the fastest); a NaN or infinite action, or
-    one of another shape, raises ``ValueError``.
+    or float64 vectors, such as the action space's samples, are the fastest); a NaN or
+    infinite action, or one of another shape, raises ``ValueError``.
 
     ## Observation space
 
@@ -151,6 +151,17 @@ class PamArmEnv(gym.Env):
     ``SyncVectorEnv`` for the same seeds, at about twice its speed with 8 arms or more
     (``BENCHMARKS.md``). ``vectorization_mode="sync"`` or ``"async"`` give gymnasium's own,
     and are needed to wrap each arm (``make_vec``'s ``wrappers``).
+
+    ## Speed
+
+    A step costs about 7 us on a 2-core machine, 3.8-4.8 times as fast as gymnasium's
+    ``Reacher-v5``; 14-18 % of it is spent outside the arm's physics (``BENCHMARKS.md``,
+    ``python scripts/bench_env.py``). float32 and float64 action vectors are stepped by a
+    small C extension, ``pamarm._step_core``, which calls the compiled step and builds
+    the returned tuple; every other action, and every error, goes through the Python path,
+    which gives the same results bit for bit. Where the extension was not compiled (no C
+    compiler at install) every step takes the Python path, about 10 % slower;
+    ``compiled_step`` says which is in use.
 
     ## Baseline
 

@@ -91,8 +91,13 @@ def _row(runner: str, rates: dict[str, float]) -> dict:
 
 def machine() -> str:
     """A one-line description of the machine and versions a benchmark ran on."""
+    try:
+        from pamarm import _step_core  # noqa: F401
+        core = "env step in C"
+    except ImportError:
+        core = "env step in Python (pamarm._step_core not compiled)"
     return (f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}, "
-            f"MuJoCo {mujoco.__version__}, pamarm {pamarm.__version__}")
+            f"MuJoCo {mujoco.__version__}, pamarm {pamarm.__version__}, {core}")
 
 
 def simulate_benchmark(samples: int = 280_000, episodes: int = 8, episode_samples: int = 140_000,
