@@ -159,8 +159,8 @@ def env_benchmark(steps: int = 20_000, repeats: int = 10) -> dict:
     through ``gymnasium.make``, each as a fraction of the physics time. ``own_work_us`` is
     the env's step with its physics skipped: the part of the overhead that is its own code
     (the rest is the physics running slower between Python calls, i.e. caches), and
-    ``overhead_bare`` the floor: a step that only makes the compiled call and returns an
-    empty info.
+    ``overhead_python`` the overhead of the env's Python path, which steps it where its C
+    core (``pamarm._step_core``) was not compiled.
 
     ``overhead_in_step`` splits the env's own steps as a profiler would: the step counts
     the CPU cycles it spends inside the physics calls (``Workspace.time_physics``), and the
@@ -208,24 +208,13 @@ def env_benchmark(steps: int = 20_000, repeats: int = 10) -> dict:
         finally:
             base._idx[kernels.IDX_SUBSTEPS] = substeps
 
-    def bare_step(n):
-        """The floor: only the env's compiled call per step, its whole output array returned, an empty info."""
+    def python_path(n):
+        """The env's own step without its C core: the Python path, as where the extension is missing."""
         base.reset(seed=0)
-        buffer, size = base._step_plan[:2]
-        env_step = kernels.float32_step_entry()  # the env's own fast path: the actions are float32 vectors
-
-        def step(action):
-            out = np.empty(size)
-            if env_step(action, buffer, out) == kernels.NOISE_EXHAUSTED:
-                base._draw_noise()
-                env_step(action, buffer, out)
-            return out, 0.0, False, False, {}
-
+        step = base._step_python
         start = time.perf_counter()
         for action in pam_actions[:n]:
-            _, _, terminated, truncated, _ = step(action)
-            if terminated or truncated:
-                base.reset()
+            step(action)
         return n / (time.perf_counter() - start)
 
     def split_in_step(n):
@@ -245,7 +234,7 @@ def env_benchmark(steps: int = 20_000, repeats: int = 10) -> dict:
     pam_actions, reacher_actions = sampled(pam, steps), sampled(reacher, steps)
     runs = {"pamarm": lambda: rate(pam, pam_actions), "reacher": lambda: rate(reacher, reacher_actions),
             "unwrapped": lambda: rate(base, pam_actions[:n_unwrapped]), "physics": lambda: physics(base, n_unwrapped),
-            "own_work": lambda: without_physics(n_unwrapped), "bare": lambda: bare_step(n_unwrapped)}
+            "own_work": lambda: without_physics(n_unwrapped), "python": lambda: python_path(n_unwrapped)}
     best = dict.fromkeys(runs, 0.0)
     splits = []
     for _ in range(repeats):
@@ -262,7 +251,8 @@ def env_benchmark(steps: int = 20_000, repeats: int = 10) -> dict:
             "overhead": (1 / best["unwrapped"] - physics_s) / physics_s,
             "overhead_wrapped": (1 / best["pamarm"] - physics_s) / physics_s,
             "physics_us": 1e6 * physics_s, "own_work_us": 1e6 / best["own_work"],
-            "overhead_bare": (1 / best["bare"] - physics_s) / physics_s,
+            "overhead_python": (1 / best["python"] - physics_s) / physics_s,
+            "python_path_steps_per_s": best["python"],
             "overhead_in_step": float(np.median(splits)) if splits else None,
             "overhead_in_step_range": (min(splits), max(splits)) if splits else None}
 
@@ -423,6 +413,7 @@ def summary_table(results: dict) -> str:
         ("env overhead over its physics (its own step)", f"{100 * e['overhead']:.0f} % of {e['physics_us']:.1f} us",
          "<= 25 %"),
         ("env overhead over its physics, through gymnasium.make", f"{100 * e['overhead_wrapped']:.0f} %", ""),
+        ("env overhead over its physics, its Python path (no C core)", f"{100 * e['overhead_python']:.0f} %", ""),
         ("env overhead, split inside its own steps (cycles in the physics)",
          "n/a (not x86-64)" if e["overhead_in_step"] is None else f"{100 * e['overhead_in_step']:.0f} %", "<= 25 %"),
         (f"native vector env ({v['num_envs']} arms) vs SyncVectorEnv, steps/s per arm",

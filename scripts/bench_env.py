@@ -5,7 +5,8 @@
 Also splits the env's step into physics (mj_step for the substeps) and the env's own work
 (action check, sensors, reward, state, info), the "overhead" the issue bounds at 25 % of the
 physics time: measured on the env's own step (unwrapped) and through gymnasium.make, whose
-three wrappers (PassiveEnvChecker, OrderEnforcing, TimeLimit) add their own Python calls.
+three wrappers (PassiveEnvChecker, OrderEnforcing, TimeLimit) add their own Python calls,
+and on the step's Python path alone (what steps it where pamarm._step_core is not compiled).
 """
 
 from __future__ import annotations
@@ -34,7 +35,8 @@ def main() -> None:
           f"{100 * r['overhead']:.0f} % of its {r['physics_us']:.2f} us of physics per step (target <= 25 %), "
           f"{100 * r['overhead_wrapped']:.0f} % through gymnasium.make; the env's step with its physics skipped "
           f"takes {r['own_work_us']:.2f} us ({100 * r['own_work_us'] / r['physics_us']:.0f} % of the physics); "
-          f"a bare step (the compiled call alone, an empty info) has {100 * r['overhead_bare']:.0f} % overhead")
+          f"its Python path (the step where pamarm._step_core is not compiled) has {100 * r['overhead_python']:.0f} % "
+          f"overhead, {r['unwrapped_steps_per_s'] / r['python_path_steps_per_s']:.2f}x the time of the C core's step")
     if r["overhead_in_step"] is not None:
         low, high = r["overhead_in_step_range"]
         print(f"split inside the env's own steps (CPU cycles in its physics calls vs the rest of the step): "

@@ -90,6 +90,7 @@ def test_pamarm_bench_quick_json_has_every_measure():
     env = results["env"]
     # the env's step without its physics is a fraction of the step (several times apart: robust to noise)
     assert 0 < env["own_work_us"] < 1e6 / env["unwrapped_steps_per_s"] and env["physics_us"] > 0
+    assert env["python_path_steps_per_s"] > 0 and env["overhead_python"] > -1
     if env["overhead_in_step"] is not None:  # the physics is most of a step: several times the rest
         low, high = env["overhead_in_step_range"]
         assert 0 < low <= env["overhead_in_step"] <= high < 2
