@@ -35,6 +35,7 @@ def _no_fast_step(action) -> None:
 
 
 def _refuse_before_reset(action) -> None:
+    """``step`` until the first ``reset``: the episode's constants are not set before it."""
     raise ResetNeeded("cannot call step() before reset(): the episode's reference, sensors and noise start there")
 
 
@@ -156,12 +157,12 @@ class PamArmEnv(gym.Env):
 
     A step takes about 6.5 us on a 2-core machine, 4.3-4.6 times as fast as gymnasium's
     ``Reacher-v5``, and spends 14-18 % of its physics time outside the physics
-    (``BENCHMARKS.md``, ``python scripts/bench_env.py``). float32 and float64 action vectors are stepped by a
-    small C extension, ``pamarm._step_core``, which calls the compiled step and builds
-    the returned tuple; every other action, and every error, goes through the Python path,
-    which gives the same results bit for bit. Where the extension was not compiled (no C
-    compiler at install) every step takes the Python path, about 15 % slower;
-    ``compiled_step`` says which is in use.
+    (``BENCHMARKS.md``, ``python scripts/bench_env.py``). float32 and float64 action
+    vectors are stepped by a small C extension, ``pamarm._step_core``, which calls the
+    compiled step and builds the returned tuple; every other action, and every error, goes
+    through the Python path, which gives the same results bit for bit. Where the extension
+    was not compiled (no C compiler at install) every step takes the Python path, about
+    15 % slower; ``compiled_step`` says which is in use.
 
     ## Baseline
 
