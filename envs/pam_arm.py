@@ -114,6 +114,7 @@ class PamArmEnv(gym.Env):
     ## Starting state
 
     The arm hangs at rest (q = 0) with every muscle at its bias pressure (``pamarm.reset_data``).
+    ``step`` before the first ``reset`` raises gymnasium's ``ResetNeeded``.
 
     ## Episode end
 
