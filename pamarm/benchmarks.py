@@ -106,7 +106,8 @@ def simulate_benchmark(samples: int = 280_000, episodes: int = 8, episode_sample
 
     Returns ``in_process_rtf`` (simulated s per wall s, best of ``repeats``),
     ``end_to_end_rtf`` (a ``python -m pamarm simulate`` process, start included),
-    ``workers_1_s``/``workers_2_s`` and their ``workers_speedup`` on ``episodes`` episodes,
+    ``workers_1_s``/``workers_2_s`` and their ``workers_speedup`` on ``episodes`` episodes (best
+    of ``repeats`` each, the two interleaved),
     and ``read_1m_s`` (reading a ``read_samples``-sample trace to numpy, scaled to 1,000,000).
     """
     import subprocess
@@ -130,13 +131,14 @@ def simulate_benchmark(samples: int = 280_000, episodes: int = 8, episode_sample
         subprocess.run([sys.executable, "-m", "pamarm", "simulate", "--samples", str(samples), "--seed", "1",
                         "-q", "-o", str(folder / "e2e.mcap")], check=True)
         end_to_end = samples * period / (time.perf_counter() - start)
-        times = {}
-        for workers in (1, 2):
-            (folder / f"w{workers}").mkdir()
-            start = time.perf_counter()
-            simulate_many(folder / f"w{workers}" / "ep.mcap", episodes, workers, seed=2, signal="aprbs",
-                          samples=episode_samples)
-            times[workers] = time.perf_counter() - start
+        times = {1: float("inf"), 2: float("inf")}
+        for repeat in range(repeats):  # interleaved, best of each: the machine's drift hits both alike
+            for workers in (1, 2):
+                (folder / f"w{workers}-{repeat}").mkdir()
+                start = time.perf_counter()
+                simulate_many(folder / f"w{workers}-{repeat}" / "ep.mcap", episodes, workers, seed=2, signal="aprbs",
+                              samples=episode_samples)
+                times[workers] = min(times[workers], time.perf_counter() - start)
         simulate(folder / "big.mcap", "festo", "aprbs", samples=read_samples, seed=3)
         read_best = float("inf")
         for _ in range(repeats):
