@@ -35,9 +35,13 @@ def test_compiled_and_python_steps_agree_bit_for_bit(kwargs):
     actions = _actions(compiled, seed=3, n=steps)
     compiled.reset(seed=9)
     python.reset(seed=9)
-    clipped = 0
+    clipped = handed_back = 0
     for action in actions:
-        a, b = compiled.step(action), python._step_python(action)
+        a = compiled._fast_step(action)  # the C core's own result, not the Python path's
+        if a is None:  # only when the noise block ran out
+            handed_back += 1
+            a = compiled._step_python(action)
+        b = python._step_python(action)
         assert np.array_equal(a[0], b[0]) and a[0].dtype == b[0].dtype and a[0].flags.writeable
         assert a[1:4] == b[1:4] and type(a[1]) is float
         assert a[4].keys() == b[4].keys()
@@ -47,6 +51,7 @@ def test_compiled_and_python_steps_agree_bit_for_bit(kwargs):
         if "tracking_error" in b[4]:
             assert np.array_equal(a[4]["tracking_error"], b[4]["tracking_error"])
     assert 0 < clipped < steps
+    assert handed_back == steps // kernels.NOISE_BLOCK
 
 
 def test_the_core_takes_float_vectors_and_hands_everything_else_back_unchanged():
