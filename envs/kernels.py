@@ -300,9 +300,9 @@ def raw_step(action, nu, buffer, buffer_size, out, out_size):
 def float32_step_entry():
     """``env_step``'s compiled entry for float32 vectors of any stride, without numba's dispatch.
 
-    Calling it directly saves the dispatcher's type matching (0.13 us a call), the largest
-    single cost of an env step outside the physics. It checks only the itemsize of what it
-    is given, so its caller must pass a 1-D float32 numpy array: anything else would be
+    The env's Python path (where ``pamarm._step_core`` is not compiled) calls it directly,
+    which saves the dispatcher's type matching (0.13 us a call). It checks only the itemsize
+    of what it is given, so its caller must pass a 1-D float32 numpy array: anything else would be
     misread.
     """
     try:
