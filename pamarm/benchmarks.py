@@ -174,11 +174,13 @@ def env_benchmark(steps: int = 20_000, repeats: int = 10) -> dict:
 
     from pamarm.envs import kernels
 
-    def rate(env, actions):
+    def rate(env, actions, step=None):
+        """Steps per second of ``env`` (through ``step``, its own ``step`` unless given)."""
+        step = env.step if step is None else step
         env.reset(seed=0)
         start = time.perf_counter()
         for action in actions:
-            _, _, terminated, truncated, _ = env.step(action)
+            _, _, terminated, truncated, _ = step(action)
             if terminated or truncated:
                 env.reset()
         return len(actions) / (time.perf_counter() - start)
@@ -210,15 +212,6 @@ def env_benchmark(steps: int = 20_000, repeats: int = 10) -> dict:
         finally:
             base._idx[kernels.IDX_SUBSTEPS] = substeps
 
-    def python_path(n):
-        """The env's own step without its C core: the Python path, as where the extension is missing."""
-        base.reset(seed=0)
-        step = base._step_python
-        start = time.perf_counter()
-        for action in pam_actions[:n]:
-            step(action)
-        return n / (time.perf_counter() - start)
-
     def split_in_step(n):
         """(seconds outside the physics) / (seconds inside it) over ``n`` of the env's own steps."""
         base._workspace.time_physics(True)
@@ -236,7 +229,8 @@ def env_benchmark(steps: int = 20_000, repeats: int = 10) -> dict:
     pam_actions, reacher_actions = sampled(pam, steps), sampled(reacher, steps)
     runs = {"pamarm": lambda: rate(pam, pam_actions), "reacher": lambda: rate(reacher, reacher_actions),
             "unwrapped": lambda: rate(base, pam_actions[:n_unwrapped]), "physics": lambda: physics(base, n_unwrapped),
-            "own_work": lambda: without_physics(n_unwrapped), "python": lambda: python_path(n_unwrapped)}
+            "own_work": lambda: without_physics(n_unwrapped),
+            "python": lambda: rate(base, pam_actions[:n_unwrapped], step=base._step_python)}  # as without the C core
     best = dict.fromkeys(runs, 0.0)
     splits = []
     for _ in range(repeats):
