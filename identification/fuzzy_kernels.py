@@ -131,8 +131,15 @@ def shifted(ext: np.ndarray, sources: np.ndarray) -> tuple[np.ndarray, np.ndarra
 
 
 @numba.njit(cache=True)
-def fit_consequents(y, premise, premise_lag, regress, regress_lag, start, centres, counts, gains, ridge):
-    """First-order consequents by weighted least squares per rule (one-step, measured outputs)."""
+def fit_consequents(y, premise, premise_lag, regress, regress_lag, start, centres, counts, gains, ridge, prior_samples):
+    """First-order consequents by weighted least squares per rule (one-step, measured outputs).
+
+    Each rule's least squares is pulled towards the global model (the least squares over
+    all samples at once) with the weight of ``prior_samples`` average samples: a rule that
+    the data fire little leans on the global model, and one they never fire is that model,
+    instead of a consequent of zero that a free run falls into and cannot leave. ``ridge``
+    is the relative ridge of every least squares.
+    """
     nv = premise_lag.size
     d = regress_lag.size + 1
     n_rules = 1
@@ -155,18 +162,33 @@ def fit_consequents(y, premise, premise_lag, regress, regress_lag, start, centre
                 b[r, p] += wx * y[k]
                 for q in range(p, d):
                     A[r, p, q] += wx * x[q]
+    # the fired weights of a sample sum to one, so the rules' sums add up to the global ones
+    A_all = np.zeros((d, d))
+    b_all = np.zeros(d)
+    for r in range(n_rules):
+        b_all += b[r]
+        A_all += A[r]
+    pull = prior_samples * np.trace(A_all) / (d * max(y.size - start, 1))  # the diagonal of that many mean samples
+    theta_all = _ridge_solve(A_all, b_all, ridge, 0.0) if pull > 0.0 else np.zeros(d)
     theta = np.zeros((n_rules, d))
     for r in range(n_rules):
-        scale = 0.0
-        for p in range(d):
-            scale += A[r, p, p]
-        M = np.empty((d, d))
-        for p in range(d):
-            for q in range(d):
-                M[p, q] = A[r, p, q] if q >= p else A[r, q, p]
-            M[p, p] += ridge * (scale / d + 1e-12)
-        theta[r] = np.linalg.solve(M, b[r])
+        theta[r] = _ridge_solve(A[r], b[r] + pull * theta_all, ridge, pull)
     return theta
+
+
+@numba.njit(cache=True, inline="always")
+def _ridge_solve(upper, rhs, ridge, extra):
+    """Solve (A + (ridge trace(A) / d + extra) I) theta = rhs, with A given by its upper triangle ``upper``."""
+    d = rhs.size
+    scale = 0.0
+    for p in range(d):
+        scale += upper[p, p]
+    M = np.empty((d, d))
+    for p in range(d):
+        for q in range(d):
+            M[p, q] = upper[p, q] if q >= p else upper[q, p]
+        M[p, p] += ridge * (scale / d + 1e-12) + extra
+    return np.linalg.solve(M, rhs)
 
 
 @numba.njit(cache=True)
@@ -246,6 +268,7 @@ def population_mse(
     out_count,
     out_scale,
     ridge,
+    prior_samples,
     limit,
     scale,
 ):
@@ -257,7 +280,9 @@ def population_mse(
     result = np.empty(pop)
     for c in numba.prange(pop):
         if mode == WLS:
-            theta = fit_consequents(y, premise, premise_lag, regress, regress_lag, start, centres[c], counts[c], gains[c], ridge)
+            theta = fit_consequents(
+                y, premise, premise_lag, regress, regress_lag, start, centres[c], counts[c], gains[c], ridge, prior_samples
+            )
         else:
             theta = np.zeros((1, regress_lag.size + 1))
         out = np.empty(y.size)

@@ -73,6 +73,11 @@ class FuzzyNarx(NarxEstimator):
             fitness scaling (see :class:`pamarm.identification.mga.GaSettings`; None: its default).
         output_unit_scale: factor from y's unit to the unit of the fitness (e.g. 180/pi).
         ridge: relative ridge of the per-rule least squares.
+        prior_samples: weight, in samples, of the global model (the least squares over all
+            the data) in each rule's least squares (first-order consequents): a rule the
+            training data fire little leans on it, and a rule they never fire takes it. 0:
+            each rule on its own data alone, and a rule with no data predicts 0, a state
+            that a free run can fall into and stay in.
         quiet: no progress bar, and no line saying why the GA stopped.
 
     Fitted attributes: ``chromosome_``, ``history_`` (best fitness per generation, never
@@ -104,6 +109,7 @@ class FuzzyNarx(NarxEstimator):
         scaling: float = 2.0,
         output_unit_scale: float = 1.0,
         ridge: float = 1e-6,
+        prior_samples: float = 10.0,
         quiet: bool = True,
     ):
         self.structure, self.consequents, self.nk = structure, consequents, nk
@@ -111,7 +117,7 @@ class FuzzyNarx(NarxEstimator):
         self.parents, self.survivors, self.extinction_after, self.stop_after = parents, survivors, extinction_after, stop_after
         self.keep_share, self.crossover_rate, self.mutation_rate = keep_share, crossover_rate, mutation_rate
         self.g_bits, self.scaling = g_bits, scaling
-        self.output_unit_scale, self.ridge, self.quiet = output_unit_scale, ridge, quiet
+        self.output_unit_scale, self.ridge, self.prior_samples, self.quiet = output_unit_scale, ridge, prior_samples, quiet
 
     def ga_settings(self) -> mga.GaSettings:
         """The modified GA's settings of this model, checked."""
@@ -155,6 +161,10 @@ class FuzzyNarx(NarxEstimator):
         self.ga_settings()
         if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)) or self.seed < 0:
             raise ValueError(f"seed must be a whole number >= 0, got {self.seed!r}")
+        for name in ("ridge", "prior_samples"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float, np.number)) or not 0.0 <= value < math.inf:
+                raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
 
     @property
     def n_parameters(self) -> int:
@@ -219,6 +229,7 @@ class FuzzyNarx(NarxEstimator):
             stack["out_count"],
             stack["out_scale"],
             self.ridge,
+            float(self.prior_samples),
             LIMIT,
             scale,
         )
@@ -284,7 +295,14 @@ class FuzzyNarx(NarxEstimator):
         if yn is not None:
             if self._mode == fk.WLS:
                 self.theta_ = fk.fit_consequents(
-                    yn, *self._sources(ext), self.max_lag_, self.centres_, self.counts_, self.gains_, self.ridge
+                    yn,
+                    *self._sources(ext),
+                    self.max_lag_,
+                    self.centres_,
+                    self.counts_,
+                    self.gains_,
+                    self.ridge,
+                    float(self.prior_samples),
                 )
             else:
                 self.theta_ = np.zeros((1, len(self._regress) + 1))
@@ -361,6 +379,7 @@ class FuzzyNarx(NarxEstimator):
 
         ga_names = tuple(f.name for f in dataclasses.fields(mga.GaSettings) if f.name not in ("population", "generations"))
         settings = dict(mf.check_keys(settings, "settings", (), (*cls._get_param_names(), "ga")))
+        settings.setdefault("prior_samples", 0.0)  # a file from before it existed: fitted without the pull
         if "ga" in settings:  # format 2 kept the GA's other settings in their own object
             if version >= 3:
                 raise mf.ModelFileError("settings: unknown key(s) ga")
@@ -384,6 +403,7 @@ class FuzzyNarx(NarxEstimator):
             "scaling": lambda v, f: mf.check_real(v, f, 0.0),
             "output_unit_scale": lambda v, f: mf.check_real(v, f, 1e-300),
             "ridge": lambda v, f: mf.check_real(v, f, 0.0),
+            "prior_samples": lambda v, f: mf.check_real(v, f, 0.0),
             "quiet": mf.check_bool,
         }
         model = cls(**{k: checks[k](v, f"settings.{k}") for k, v in settings.items()})
@@ -471,12 +491,17 @@ def numpy_population_mse(model: FuzzyNarx, yn: np.ndarray, ext: np.ndarray, chro
         X = np.column_stack(
             [*(yn[ks - lg] if kind == fk.OUTPUT else ext[ks - lg, ch] for kind, ch, lg in model._regress), np.ones(len(ks))]
         )
-        theta = np.zeros((weights.shape[1], X.shape[1]))
+        d_x = X.shape[1]
+
+        def ridged(A):
+            return A + model.ridge * (np.trace(A) / len(A) + 1e-12) * np.eye(len(A))
+
+        pull = model.prior_samples * np.trace(X.T @ X) / (d_x * len(ks))
+        theta_all = np.linalg.solve(ridged(X.T @ X), X.T @ yn[ks]) if pull > 0 else np.zeros(d_x)
+        theta = np.zeros((weights.shape[1], d_x))
         for r in range(weights.shape[1]):
             wx = X * weights[:, r : r + 1]
-            A = wx.T @ X
-            A += model.ridge * (np.trace(A) / X.shape[1] + 1e-12) * np.eye(X.shape[1])
-            theta[r] = np.linalg.solve(A, wx.T @ yn[ks])
+            theta[r] = np.linalg.solve(ridged(wx.T @ X) + pull * np.eye(d_x), wx.T @ yn[ks] + pull * theta_all)
         out = yn.copy()
         for k in ks:
             w = rule_weights([np.array([v]) for v in sources(model._premise, out, k)])[0]

@@ -3,12 +3,15 @@
 from __future__ import annotations
 
 import dataclasses
+import json
 
 import numpy as np
 import pytest
 
 from pamarm.identification import FuzzyNarx, ModelFileError, fit_percent, load_model_file, mga
+from pamarm.identification import fuzzy_kernels as fk
 from pamarm.identification.fuzzy_narx import centres, numpy_population_mse
+from pamarm.identification.model_file import DIGEST, document_digest
 
 
 def _plant(n=3000, seed=0):
@@ -97,10 +100,44 @@ def test_same_seed_same_model_and_file_round_trip(tmp_path):
     loaded = load_model_file(tmp_path / "f.json")
     assert (loaded.stop_, loaded.extinctions_, loaded.stop_reason()) == (a.stop_, a.extinctions_, a.stop_reason())
     assert np.array_equal(loaded.simulate(u, y[:1]), a.simulate(u, y[:1]))
+    assert loaded.prior_samples == a.prior_samples == 10.0
+    older = json.loads((tmp_path / "f.json").read_text())
+    del older["settings"]["prior_samples"]  # written before the setting existed: fitted without the pull
+    older[DIGEST] = document_digest(older)
+    (tmp_path / "older.json").write_text(json.dumps(older))
+    assert load_model_file(tmp_path / "older.json").prior_samples == 0.0
+    older["settings"]["prior_samples"] = -2
+    older[DIGEST] = document_digest(older)
+    (tmp_path / "negative.json").write_text(json.dumps(older))
+    with pytest.raises(ModelFileError, match=r"settings\.prior_samples"):
+        load_model_file(tmp_path / "negative.json")
     text = (tmp_path / "f.json").read_text().replace('"chromosome": [', '"chromosome": [7, ', 1)
     (tmp_path / "bad.json").write_text(text)
     with pytest.raises(ModelFileError, match=r"bad\.json"):
         load_model_file(tmp_path / "bad.json")
+
+
+def test_a_rule_the_data_never_fire_takes_the_global_model_instead_of_zero():
+    u, y = _plant(1500)
+    model = FuzzyNarx(structure="narx11", population=8, generations=3, seed=0).fit(u, y)
+    yn, ext = model.output_scaler_.forward(y), model._external(u)
+    lag, sources = model.max_lag_, model._sources(ext)
+    mfs = (model.centres_, model.counts_, model.gains_)
+
+    def consequents(prior_samples):
+        return fk.fit_consequents(yn, *sources, lag, *mfs, model.ridge, prior_samples)
+
+    alone, pulled = consequents(0.0), consequents(10.0)
+    empty = np.all(alone == 0.0, axis=1)  # no data: nothing but the ridge, so exactly zero
+    assert empty.any() and not empty.all()
+    ks = np.arange(lag, len(yn))
+    X = np.column_stack(
+        [*(yn[ks - lg] if kind == fk.OUTPUT else ext[ks - lg, ch] for kind, ch, lg in model._regress), np.ones(len(ks))]
+    )
+    A = X.T @ X
+    everything = np.linalg.solve(A + model.ridge * (np.trace(A) / len(A) + 1e-12) * np.eye(len(A)), X.T @ yn[ks])
+    assert np.allclose(pulled[empty], everything, rtol=1e-9, atol=1e-12)
+    assert np.abs(pulled[~empty] - alone[~empty]).max() > 0  # the pull reaches the rules with data too
 
 
 def test_compiled_fitness_equals_the_numpy_reference():
@@ -125,5 +162,8 @@ def test_bad_input_is_named():
         FuzzyNarx().fit(u, bad)
     with pytest.raises(ValueError, match="too few"):
         FuzzyNarx().fit(u[:10], y[:10])
+    for name, value in (("prior_samples", -1.0), ("prior_samples", np.nan), ("ridge", -1e-3), ("ridge", "small")):
+        with pytest.raises(ValueError, match=f"{name} must be a finite number >= 0, got"):
+            FuzzyNarx(**{name: value}).fit(u, y)
     with pytest.raises(RuntimeError, match="not fitted"):
         FuzzyNarx().simulate(u, y[:1])
