@@ -132,16 +132,28 @@ def delayed_ctrl(buffer, nsample, when, tolerance):
     the newest sample, then ``nsample`` times and ``nsample`` values, a ring in time order.
     Returns the value of the newest sample taken at or before ``when`` (the oldest when
     all are later). Same answer as ``mj_readCtrl`` with zero-order hold, which the model
-    checks at load time, found by bisection instead of MuJoCo's slower general lookup.
+    checks at load time. Found where the samples' spacing puts it (the history of a model
+    stepped at a fixed step is evenly spaced), checked there, and by bisection where that
+    guess fails, instead of MuJoCo's slower general lookup.
     """
     newest = int(buffer[1])
     times, values = 2, 2 + nsample  # where the times and the values start in the buffer
     limit = when + tolerance
-    if buffer[times + newest] <= limit:
+    t_newest = buffer[times + newest]
+    if t_newest <= limit:
         return buffer[values + newest]
     oldest = newest + 1 if newest + 1 < nsample else 0
     if buffer[times + oldest] > limit:
         return buffer[values + oldest]
+    previous = newest - 1 if newest > 0 else nsample - 1
+    spacing = t_newest - buffer[times + previous]
+    if spacing > 0.0:
+        back = math.ceil((t_newest - limit) / spacing)  # samples back from the newest
+        if 1 <= back < nsample:
+            k = newest - back if newest >= back else newest - back + nsample
+            after = k + 1 if k + 1 < nsample else 0
+            if buffer[times + k] <= limit < buffer[times + after]:
+                return buffer[values + k]
     low, high = 0, nsample - 1  # logical indices from oldest: time(low) <= limit < time(high)
     while high - low > 1:
         mid = (low + high) >> 1

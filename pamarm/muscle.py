@@ -145,15 +145,25 @@ def contraction_rate(prm, j, qd):
 
 @physics_function
 def one_minus_exp(x):
-    """``1 - exp(-x)`` for ``x >= 0`` to 1e-13 relative, at a fraction of ``expm1``'s cost.
+    """``1 - exp(-x)`` for ``x >= 0`` to 2e-15 relative, at a fraction of ``expm1``'s cost.
 
-    Below 1e-3 a five-term series (its truncation error under 1e-16 relative); above it
-    ``1 - exp(-x)``, whose rounding error of one ulp of 1 is then at most 1e-13 relative. The callbacks
-    evaluate this for every muscle at every step, where libm's ``expm1`` was their most
-    expensive call.
+    Below 0.125 (where the regulator's and the lag's steps fall) a ten-term series, its
+    truncation error under 1e-16 relative; above it ``1 - exp(-x)``, whose rounding error of
+    one ulp of 1 is then at most 2e-15 relative. The callbacks evaluate this for every
+    muscle at every step, where libm's ``expm1`` was their most expensive call and ``exp``
+    the next.
     """
-    if x < 1e-3:
-        return x * (1.0 - x * (0.5 - x * (1.0 / 6.0 - x * (1.0 / 24.0 - x * (1.0 / 120.0)))))
+    if x < 0.125:
+        c = x * (1.0 / 3628800.0)
+        c = x * (1.0 / 362880.0 - c)
+        c = x * (1.0 / 40320.0 - c)
+        c = x * (1.0 / 5040.0 - c)
+        c = x * (1.0 / 720.0 - c)
+        c = x * (1.0 / 120.0 - c)
+        c = x * (1.0 / 24.0 - c)
+        c = x * (1.0 / 6.0 - c)
+        c = x * (0.5 - c)
+        return x * (1.0 - c)
     return 1.0 - math.exp(-x)
 
 

@@ -221,8 +221,8 @@ def test_non_finite_voltage_is_flagged_and_the_valve_holds_neutral(festo):
     assert state["p1a"] == pytest.approx(300e3) and state["p2b"] == pytest.approx(300e3)
 
 
-@given(st.one_of(st.floats(0.0, 1e-2), st.floats(1e-2, 50.0), st.floats(5e-324, 1e-300)))
+@given(st.one_of(st.floats(0.0, 0.125), st.floats(0.1249, 0.1251), st.floats(0.125, 50.0), st.floats(5e-324, 1e-300)))
 def test_one_minus_exp_agrees_with_expm1(x):
-    """The callbacks' cheap 1 - exp(-x) is expm1's value to 1e-13 relative, series and exp branches alike."""
+    """The callbacks' cheap 1 - exp(-x) is expm1's value to 2e-15 relative, series and exp branches alike."""
     exact = -math.expm1(-x)
-    assert muscle.one_minus_exp(x) == pytest.approx(exact, rel=1e-13, abs=0.0)
+    assert muscle.one_minus_exp(x) == pytest.approx(exact, rel=2e-15, abs=0.0)

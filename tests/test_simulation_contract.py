@@ -127,6 +127,24 @@ def test_field_offsets_verified_against_live_model(festo):
         mjlayout.offset("mjData", "no_such_field")
 
 
+@pytest.mark.parametrize("spacing", ["even", "uneven"])
+def test_the_delayed_command_is_what_mj_readctrl_reads_on_even_and_uneven_histories(festo, spacing):
+    """The callbacks' reader guesses from the samples' spacing, and bisects where the guess fails."""
+    data = mujoco.MjData(festo)
+    rng = np.random.default_rng(1)
+    i = int(np.nonzero(festo.actuator_history[:, 0] > 0)[0][0])
+    nsample, dt = int(festo.actuator_history[i, 0]), festo.opt.timestep
+    gaps = np.full(nsample, dt) if spacing == "even" else rng.uniform(0.2, 3.0, nsample) * dt
+    times = 0.7 + np.cumsum(gaps)
+    mujoco.mj_initCtrlHistory(festo, data, i, times, rng.normal(size=(nsample, 1)))
+    adr = festo.actuator_historyadr[i]
+    buffer = data.history[adr : adr + 2 + 2 * nsample]
+    queries = np.concatenate([times, times + 0.5 * gaps, times - 1e-7, [times[0] - 1.0, times[-1] + 1.0]])
+    for when in queries:
+        theirs = mujoco.mj_readCtrl(festo, data, i, when, np.zeros(1), 0)[0]
+        assert pamarm.callbacks.delayed_ctrl(buffer, nsample, when, 1e-6 * dt) == theirs, when
+
+
 def test_model_carries_its_parameters(festo):
     meta = pamarm.model_params(pamarm.load_model("anh", command="muscle", payload_mass=1.5))
     assert meta["profile"] == "anh" and meta["command"] == "muscle"
