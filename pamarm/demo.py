@@ -10,7 +10,7 @@ to work:
   configuration for the axis (nk = 40), the winner of a structure search (ranked on a
   third trace, ``festo-test`` with another seed, never on the test trace), and the
   linear ARX (least squares) and output-error baselines, whose orders a search of their own chose.
-- **Anh & Ahn (MISO fuzzy-NARX tuned by a modified GA)** on the anh arm, 10 ms: per
+- **Anh, Ahn and Nam (MISO fuzzy-NARX tuned by a modified GA)** on the anh arm, 10 ms: per
   joint, (u1, u2) -> q_j on the ``anh-prbs`` trace, trained on 40-80 s and validated on
   0-40 s (the paper's split). Rows: fuzzy NARX11 and UUdot (forward models), and the
   same linear baselines. Scores: the training fitness 1e4 / MSE [deg^-2] of the free run
@@ -52,7 +52,7 @@ MLP_PAPER = {
     1: {"na": 2, "neurons": 1, "nonlinearity": "sigmoid", "fit": 64.78},
     2: {"na": 3, "neurons": 10, "nonlinearity": "sigmoid", "fit": 82.83},
 }
-# Anh & Ahn, forward models per joint: training fitness 1e4/MSE [deg^-2] and validation error band [deg]
+# Anh, Ahn and Nam, forward models per joint: training fitness 1e4/MSE [deg^-2] and validation error band [deg]
 FUZZY_PAPER = {"narx11": {1: (2350, "< 5"), 2: (12600, "< 1")}, "uudot": {1: (1050, "> 10"), 2: (1250, "> 10")}}
 MLP_GRID = "na=nb=2:4,nk=20,40,neurons=1,10,nonlinearity=sigmoid,wavelet"
 LINEAR_GRID = "na=nb=1:5,nk=0:60:5"
@@ -245,7 +245,7 @@ def _anh(out: Path, say, generations: int, workers: int | None) -> list[dict]:
             paper = FUZZY_PAPER.get(slug.removeprefix("fuzzy_"), {}).get(joint)
             rows.append(
                 {
-                    "arm": "anh (Anh & Ahn)",
+                    "arm": "anh (Anh, Ahn and Nam)",
                     "joint": joint,
                     "model": label,
                     "structure": _structure(model),
