@@ -178,7 +178,7 @@ def fit_consequents(y, premise, premise_lag, regress, regress_lag, start, centre
 
 @numba.njit(cache=True, inline="always")
 def _ridge_solve(upper, rhs, ridge, extra):
-    """Solve (A + (ridge trace(A) / d + extra) I) theta = rhs, with A given by its upper triangle ``upper``."""
+    """Solve (A + (ridge (trace(A) / d + 1e-12) + extra) I) theta = rhs, with A given by its upper triangle ``upper``."""
     d = rhs.size
     scale = 0.0
     for p in range(d):

@@ -11,7 +11,9 @@ Structures (every joint's model sees every input, MISO):
 
 Consequents: ``"wls"`` (first-order; given the GA's antecedents, each rule's local ARX
 parameters are the weighted least-squares fit, the Takagi-Sugeno local learning the paper
-leaves open) or ``"ga"`` (zero-order: each rule's constant is its seed point's output
+leaves open, pulled towards the global least-squares fit with the weight of
+``prior_samples`` samples so that a rule the data fire little or never still follows the
+data) or ``"ga"`` (zero-order: each rule's constant is its seed point's output
 value, all tuned by the GA). ``uudot`` is always zero-order.
 
 Encoding (binary, after the seed's Table 1, where it is garbled with these choices): per
@@ -60,6 +62,10 @@ def centres(count: int, power: float) -> np.ndarray:
     return np.sign(even) * np.abs(even) ** power
 
 
+#: The largest ``prior_samples``: far beyond it every rule is the global model already.
+MAX_PRIOR_SAMPLES = 1e9
+
+
 class FuzzyNarx(NarxEstimator):
     """MISO NARX fuzzy model identified by the modified GA.
 
@@ -72,12 +78,12 @@ class FuzzyNarx(NarxEstimator):
             mutation_rate, g_bits, scaling: the GA's D, rho, L_e, L_t, q, p_c, p_m, G and
             fitness scaling (see :class:`pamarm.identification.mga.GaSettings`; None: its default).
         output_unit_scale: factor from y's unit to the unit of the fitness (e.g. 180/pi).
-        ridge: relative ridge of the per-rule least squares.
+        ridge: relative ridge (> 0) of the per-rule and the global least squares.
         prior_samples: weight, in samples, of the global model (the least squares over all
             the data) in each rule's least squares (first-order consequents): a rule the
             training data fire little leans on it, and a rule they never fire takes it. 0:
             each rule on its own data alone, and a rule with no data predicts 0, a state
-            that a free run can fall into and stay in.
+            that a free run can fall into and stay in. At most ``MAX_PRIOR_SAMPLES``.
         quiet: no progress bar, and no line saying why the GA stopped.
 
     Fitted attributes: ``chromosome_``, ``history_`` (best fitness per generation, never
@@ -161,10 +167,12 @@ class FuzzyNarx(NarxEstimator):
         self.ga_settings()
         if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)) or self.seed < 0:
             raise ValueError(f"seed must be a whole number >= 0, got {self.seed!r}")
-        for name in ("ridge", "prior_samples"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, float, np.number)) or not 0.0 <= value < math.inf:
-                raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
+        real = (int, float, np.integer, np.floating)
+        ridge, prior = self.ridge, self.prior_samples
+        if isinstance(ridge, bool) or not isinstance(ridge, real) or not 0.0 < ridge < math.inf:
+            raise ValueError(f"ridge must be a finite number > 0 (0 leaves a rule without data singular), got {ridge!r}")
+        if isinstance(prior, bool) or not isinstance(prior, real) or not 0.0 <= prior <= MAX_PRIOR_SAMPLES:
+            raise ValueError(f"prior_samples must be a number in [0, {MAX_PRIOR_SAMPLES:g}], got {prior!r}")
 
     @property
     def n_parameters(self) -> int:

@@ -130,9 +130,12 @@ def delayed_ctrl(buffer, nsample, when, tolerance):
 
     ``buffer`` is the actuator's slice of ``mjData.history``: a user slot, the index of
     the newest sample, then ``nsample`` times and ``nsample`` values, a ring in time order.
-    Returns the value of the newest sample taken at or before ``when`` (the oldest when
-    all are later). Same answer as ``mj_readCtrl`` with zero-order hold, which the model
-    checks at load time. Found where the samples' spacing puts it (the history of a model
+    Returns the value of the newest sample taken at or before ``when + tolerance`` [s] (the
+    oldest when all are later): ``mj_readCtrl``'s zero-order hold, which the model checks at
+    load time, except within the tolerance. MuJoCo's own is 1e-15 s, so where ``time -
+    delay`` rounds to just before a sample's time (about half the steps) it reads the sample
+    before; with ``tolerance`` a fraction of the step, a delay of a whole number of steps is
+    always that many steps. Found where the samples' spacing puts it (the history of a model
     stepped at a fixed step is evenly spaced), checked there, and by bisection where that
     guess fails, instead of MuJoCo's slower general lookup.
     """
@@ -147,9 +150,10 @@ def delayed_ctrl(buffer, nsample, when, tolerance):
         return buffer[values + oldest]
     previous = newest - 1 if newest > 0 else nsample - 1
     spacing = t_newest - buffer[times + previous]
-    if spacing > 0.0:
-        back = math.ceil((t_newest - limit) / spacing)  # samples back from the newest
-        if 1 <= back < nsample:
+    steps_back = (t_newest - limit) / spacing if spacing > 0.0 else math.inf
+    if steps_back < nsample:
+        back = math.ceil(steps_back)  # samples back from the newest (>= 1: the newest is later)
+        if back >= 1:
             k = newest - back if newest >= back else newest - back + nsample
             after = k + 1 if k + 1 < nsample else 0
             if buffer[times + k] <= limit < buffer[times + after]:

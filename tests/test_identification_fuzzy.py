@@ -162,8 +162,11 @@ def test_bad_input_is_named():
         FuzzyNarx().fit(u, bad)
     with pytest.raises(ValueError, match="too few"):
         FuzzyNarx().fit(u[:10], y[:10])
-    for name, value in (("prior_samples", -1.0), ("prior_samples", np.nan), ("ridge", -1e-3), ("ridge", "small")):
-        with pytest.raises(ValueError, match=f"{name} must be a finite number >= 0, got"):
-            FuzzyNarx(**{name: value}).fit(u, y)
+    for value in (-1.0, np.nan, 1e10, np.complex128(1.0), "many"):
+        with pytest.raises(ValueError, match=r"prior_samples must be a number in \[0, 1e\+09\], got"):
+            FuzzyNarx(prior_samples=value).fit(u, y)
+    for value in (0.0, -1e-3, np.inf, "small"):
+        with pytest.raises(ValueError, match=r"ridge must be a finite number > 0 \(0 leaves a rule without data singular\), got"):
+            FuzzyNarx(ridge=value).fit(u, y)
     with pytest.raises(RuntimeError, match="not fitted"):
         FuzzyNarx().simulate(u, y[:1])

@@ -127,22 +127,37 @@ def test_field_offsets_verified_against_live_model(festo):
         mjlayout.offset("mjData", "no_such_field")
 
 
+@pytest.mark.parametrize("rotated", [False, True])
 @pytest.mark.parametrize("spacing", ["even", "uneven"])
-def test_the_delayed_command_is_what_mj_readctrl_reads_on_even_and_uneven_histories(festo, spacing):
-    """The callbacks' reader guesses from the samples' spacing, and bisects where the guess fails."""
-    data = mujoco.MjData(festo)
+def test_the_delayed_command_is_what_mj_readctrl_reads_on_even_and_uneven_histories(spacing, rotated):
+    """The callbacks' reader guesses from the samples' spacing, and bisects where the guess fails.
+
+    ``rotated``: the ring's newest sample in a slot of its middle, as stepping leaves it (so
+    the reader's wrap-around is used). A sample taken within the reader's tolerance after
+    the time asked is read as taken at it, where MuJoCo (tolerance 1e-15 s) reads the one
+    before: so the 60 ms delay is 60 steps however ``time - delay`` rounds.
+    """
+    model = pamarm.load_model("festo", transport_delay=0.06)
+    data = mujoco.MjData(model)
     rng = np.random.default_rng(1)
-    i = int(np.nonzero(festo.actuator_history[:, 0] > 0)[0][0])
-    nsample, dt = int(festo.actuator_history[i, 0]), festo.opt.timestep
+    i = int(np.nonzero(model.actuator_history[:, 0] > 0)[0][0])
+    nsample, dt = int(model.actuator_history[i, 0]), model.opt.timestep
     gaps = np.full(nsample, dt) if spacing == "even" else rng.uniform(0.2, 3.0, nsample) * dt
-    times = 0.7 + np.cumsum(gaps)
-    mujoco.mj_initCtrlHistory(festo, data, i, times, rng.normal(size=(nsample, 1)))
-    adr = festo.actuator_historyadr[i]
+    times, values = 0.7 + np.cumsum(gaps), rng.normal(size=nsample)
+    mujoco.mj_initCtrlHistory(model, data, i, times, values.reshape(nsample, 1))
+    adr = model.actuator_historyadr[i]
     buffer = data.history[adr : adr + 2 + 2 * nsample]
+    if rotated:
+        newest = nsample // 3
+        slots = (newest + 1 + np.arange(nsample)) % nsample  # oldest first
+        buffer[2 + slots], buffer[2 + nsample + slots], buffer[1] = times, values, newest
+    tolerance = 1e-6 * dt
     queries = np.concatenate([times, times + 0.5 * gaps, times - 1e-7, [times[0] - 1.0, times[-1] + 1.0]])
     for when in queries:
-        theirs = mujoco.mj_readCtrl(festo, data, i, when, np.zeros(1), 0)[0]
-        assert pamarm.callbacks.delayed_ctrl(buffer, nsample, when, 1e-6 * dt) == theirs, when
+        theirs = mujoco.mj_readCtrl(model, data, i, when, np.zeros(1), 0)[0]
+        assert pamarm.callbacks.delayed_ctrl(buffer, nsample, when, tolerance) == theirs, when
+    for when, value in zip(times - 1e-12, values, strict=True):  # inside the tolerance: the sample itself
+        assert pamarm.callbacks.delayed_ctrl(buffer, nsample, when, tolerance) == value, when
 
 
 def test_model_carries_its_parameters(festo):

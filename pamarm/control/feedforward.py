@@ -1,6 +1,6 @@
 """``InverseFeedforward``: what Anh, Ahn and Nam identify inverse models for, an identified inverse model as feedforward.
 
-Anh and Ahn identify inverse NARX models of their PAM arm (joint angle in, valve voltage
+Anh, Ahn and Nam identify inverse NARX models of their PAM arm (joint angle in, valve voltage
 out) "for advanced control application"; here such a model, driven by the reference,
 gives each joint's voltage, and a PID acts on what remains of the error.
 """
