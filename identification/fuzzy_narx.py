@@ -455,6 +455,16 @@ class FuzzyNarx(NarxEstimator):
         return model
 
 
+def regressor_matrix(model: FuzzyNarx, yn: np.ndarray, ext: np.ndarray) -> np.ndarray:
+    """The consequents' regressors [x, 1] of every sample from ``model.max_lag_`` on (one-step, measured outputs).
+
+    ``yn`` is the normalised output and ``ext`` the external signals (``model._external``).
+    """
+    ks = np.arange(model.max_lag_, len(yn))
+    columns = (yn[ks - lg] if kind == fk.OUTPUT else ext[ks - lg, ch] for kind, ch, lg in model._regress)
+    return np.column_stack([*columns, np.ones(len(ks))])
+
+
 def numpy_population_mse(model: FuzzyNarx, yn: np.ndarray, ext: np.ndarray, chromosomes: np.ndarray) -> np.ndarray:
     """A straightforward numpy evaluation of the same fitness (the benchmark's reference).
 
@@ -467,6 +477,16 @@ def numpy_population_mse(model: FuzzyNarx, yn: np.ndarray, ext: np.ndarray, chro
     lag, n = model.max_lag_, len(yn)
     ks = np.arange(lag, n)
     scale = model.output_unit_scale * (model.output_scaler_.high - model.output_scaler_.low)[0] / 2
+    # the regressors and the global model do not depend on the chromosome
+    X = regressor_matrix(model, yn, ext)
+    d_x = X.shape[1]
+
+    def ridged(A):
+        return A + model.ridge * (np.trace(A) / len(A) + 1e-12) * np.eye(len(A))
+
+    gram = X.T @ X
+    pull = model.prior_samples * np.trace(gram) / (d_x * len(ks))
+    theta_all = np.linalg.solve(ridged(gram), X.T @ yn[ks]) if pull > 0 else np.zeros(d_x)
     results = []
     for chromosome in chromosomes:
         d = model._decode(chromosome)
@@ -496,16 +516,6 @@ def numpy_population_mse(model: FuzzyNarx, yn: np.ndarray, ext: np.ndarray, chro
             return [series[k - lg] if kind == fk.OUTPUT else ext[k - lg, ch] for kind, ch, lg in rows]
 
         weights = rule_weights([yn[ks - lg] if kind == fk.OUTPUT else ext[ks - lg, ch] for kind, ch, lg in model._premise])
-        X = np.column_stack(
-            [*(yn[ks - lg] if kind == fk.OUTPUT else ext[ks - lg, ch] for kind, ch, lg in model._regress), np.ones(len(ks))]
-        )
-        d_x = X.shape[1]
-
-        def ridged(A):
-            return A + model.ridge * (np.trace(A) / len(A) + 1e-12) * np.eye(len(A))
-
-        pull = model.prior_samples * np.trace(X.T @ X) / (d_x * len(ks))
-        theta_all = np.linalg.solve(ridged(X.T @ X), X.T @ yn[ks]) if pull > 0 else np.zeros(d_x)
         theta = np.zeros((weights.shape[1], d_x))
         for r in range(weights.shape[1]):
             wx = X * weights[:, r : r + 1]

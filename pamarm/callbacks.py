@@ -152,12 +152,11 @@ def delayed_ctrl(buffer, nsample, when, tolerance):
     spacing = t_newest - buffer[times + previous]
     steps_back = (t_newest - limit) / spacing if spacing > 0.0 else math.inf
     if steps_back < nsample:
-        back = math.ceil(steps_back)  # samples back from the newest (>= 1: the newest is later)
-        if back >= 1:
-            k = newest - back if newest >= back else newest - back + nsample
-            after = k + 1 if k + 1 < nsample else 0
-            if buffer[times + k] <= limit < buffer[times + after]:
-                return buffer[values + k]
+        back = math.ceil(steps_back)  # samples back from the newest, >= 1 as the newest is later
+        k = newest - back if newest >= back else newest - back + nsample
+        after = k + 1 if k + 1 < nsample else 0
+        if buffer[times + k] <= limit < buffer[times + after]:
+            return buffer[values + k]
     low, high = 0, nsample - 1  # logical indices from oldest: time(low) <= limit < time(high)
     while high - low > 1:
         mid = (low + high) >> 1

@@ -10,7 +10,7 @@ import pytest
 
 from pamarm.identification import FuzzyNarx, ModelFileError, fit_percent, load_model_file, mga
 from pamarm.identification import fuzzy_kernels as fk
-from pamarm.identification.fuzzy_narx import centres, numpy_population_mse
+from pamarm.identification.fuzzy_narx import centres, numpy_population_mse, regressor_matrix
 from pamarm.identification.model_file import DIGEST, document_digest
 
 
@@ -130,12 +130,9 @@ def test_a_rule_the_data_never_fire_takes_the_global_model_instead_of_zero():
     alone, pulled = consequents(0.0), consequents(10.0)
     empty = np.all(alone == 0.0, axis=1)  # no data: nothing but the ridge, so exactly zero
     assert empty.any() and not empty.all()
-    ks = np.arange(lag, len(yn))
-    X = np.column_stack(
-        [*(yn[ks - lg] if kind == fk.OUTPUT else ext[ks - lg, ch] for kind, ch, lg in model._regress), np.ones(len(ks))]
-    )
+    X = regressor_matrix(model, yn, ext)
     A = X.T @ X
-    everything = np.linalg.solve(A + model.ridge * (np.trace(A) / len(A) + 1e-12) * np.eye(len(A)), X.T @ yn[ks])
+    everything = np.linalg.solve(A + model.ridge * (np.trace(A) / len(A) + 1e-12) * np.eye(len(A)), X.T @ yn[lag:])
     assert np.allclose(pulled[empty], everything, rtol=1e-9, atol=1e-12)
     assert np.abs(pulled[~empty] - alone[~empty]).max() > 0  # the pull reaches the rules with data too
 
