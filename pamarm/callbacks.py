@@ -125,29 +125,29 @@ def _source_stamp() -> int:
 
 
 @physics_function
-def delayed_ctrl(buffer, nsample, when, tolerance):
-    """Zero-order-hold read of one actuator's MuJoCo ctrl history at time ``when`` [s].
+def delayed_slot(buffer, nsample, when, tolerance):
+    """Slot of the zero-order-hold sample of one actuator's MuJoCo ctrl history at time ``when`` [s].
 
     ``buffer`` is the actuator's slice of ``mjData.history``: a user slot, the index of
     the newest sample, then ``nsample`` times and ``nsample`` values, a ring in time order.
-    Returns the value of the newest sample taken at or before ``when + tolerance`` [s] (the
-    oldest when all are later): ``mj_readCtrl``'s zero-order hold, which the model checks at
-    load time, except within the tolerance. MuJoCo's own is 1e-15 s, so where ``time -
-    delay`` rounds to just before a sample's time (about half the steps) it reads the sample
-    before; with ``tolerance`` a fraction of the step, a delay of a whole number of steps is
-    always that many steps. Found where the samples' spacing puts it (the history of a model
-    stepped at a fixed step is evenly spaced), checked there, and by bisection where that
-    guess fails, instead of MuJoCo's slower general lookup.
+    Returns the slot (0 to ``nsample - 1``) of the newest sample taken at or before ``when +
+    tolerance`` [s] (the oldest when all are later): ``mj_readCtrl``'s zero-order hold, which
+    the model checks at load time, except within the tolerance. MuJoCo's own is 1e-15 s, so
+    where ``time - delay`` rounds to just before a sample's time (about half the steps) it
+    reads the sample before; with ``tolerance`` a fraction of the step, a delay of a whole
+    number of steps is always that many steps. Found where the samples' spacing puts it (the
+    history of a model stepped at a fixed step is evenly spaced), checked there, and by
+    bisection where that guess fails, instead of MuJoCo's slower general lookup.
     """
     newest = int(buffer[1])
-    times, values = 2, 2 + nsample  # where the times and the values start in the buffer
+    times = 2  # where the times start in the buffer
     limit = when + tolerance
     t_newest = buffer[times + newest]
     if t_newest <= limit:
-        return buffer[values + newest]
+        return newest
     oldest = newest + 1 if newest + 1 < nsample else 0
     if buffer[times + oldest] > limit:
-        return buffer[values + oldest]
+        return oldest
     previous = newest - 1 if newest > 0 else nsample - 1
     spacing = t_newest - buffer[times + previous]
     steps_back = (t_newest - limit) / spacing if spacing > 0.0 else math.inf
@@ -156,7 +156,7 @@ def delayed_ctrl(buffer, nsample, when, tolerance):
         k = newest - back if newest >= back else newest - back + nsample
         after = k + 1 if k + 1 < nsample else 0
         if buffer[times + k] <= limit < buffer[times + after]:
-            return buffer[values + k]
+            return k
     low, high = 0, nsample - 1  # logical indices from oldest: time(low) <= limit < time(high)
     while high - low > 1:
         mid = (low + high) >> 1
@@ -168,7 +168,50 @@ def delayed_ctrl(buffer, nsample, when, tolerance):
         else:
             high = mid
     k = oldest + low
-    return buffer[values + (k - nsample if k >= nsample else k)]
+    return k - nsample if k >= nsample else k
+
+
+@physics_function
+def delayed_ctrl(buffer, nsample, when, tolerance):
+    """Zero-order-hold read of one actuator's MuJoCo ctrl history at time ``when`` [s]: the
+    value at :func:`delayed_slot`."""
+    return buffer[2 + nsample + delayed_slot(buffer, nsample, when, tolerance)]
+
+
+@physics_function
+def delayed_ctrl_window(buffer, nsample, start, dt, tolerance, before):
+    """The commands a valve behind a transport delay sees over one physics step of ``dt`` [s].
+
+    ``start`` [s] is the step's time minus the delay, so the step sees the zero-order-hold
+    ctrl history over ``[start, start + dt]``, and ``before`` before time 0 (no command has
+    come through the delay yet). Returns ``(first, last, share)``: the command at the
+    window's start, the one at its end, and the share of the step [0-1] that sees ``last``
+    (from the newest sample inside the window, or from time 0, to the end). Where the delay
+    is a whole number of steps one sample fills the window: ``(u, u, 0.0)`` with ``u`` what
+    :func:`delayed_ctrl` reads at ``start``. Otherwise a command that came through the delay
+    inside the step counts for the part of the step after it, so the delay acts to a fraction
+    of a step instead of rounded up to whole steps. Samples within ``tolerance`` [s] of the
+    window's ends count as at its ends; of two or more samples inside the window (a history
+    spaced closer than the step) the last one counts. Samples from before time 0 (MuJoCo's
+    reset fills the history with them) are not commands: a window that ends before the
+    first command of time 0 or later sees ``before`` alone.
+    """
+    end = start + dt
+    if end <= tolerance:
+        return before, before, 0.0
+    times, values = 2, 2 + nsample
+    k_end = delayed_slot(buffer, nsample, end - 2.0 * tolerance, tolerance)
+    last, t_last = buffer[values + k_end], buffer[times + k_end]
+    if start <= -tolerance:  # the window straddles time 0
+        if t_last < -tolerance:
+            return before, before, 0.0  # no command of time 0 or later recorded yet
+        return before, last, min(max((end - max(t_last, 0.0)) / dt, 0.0), 1.0)
+    if t_last <= start + tolerance:
+        return last, last, 0.0  # the common case: one sample fills the window
+    k_start = delayed_slot(buffer, nsample, start, tolerance)
+    if k_start == k_end:  # every sample is later than the window: the oldest holds it all
+        return last, last, 0.0
+    return buffer[values + k_start], last, (end - t_last) / dt
 
 
 @physics_function
@@ -195,26 +238,32 @@ def _joint_state(m_addr, d_addr, i, outadr_offset, gear_offset, length_offset, v
 
 
 @physics_function
-def _valve_command(m_addr, d_addr, i, prm, o):
-    """The voltage [V] actuator ``i``'s valve sees now: the command of ``delay`` s ago.
+def _valve_commands(m_addr, d_addr, i, prm, o):
+    """The voltages [V] actuator ``i``'s valve sees over this step: the commands of ``delay`` s ago.
 
-    ``o`` is the tuple of struct offsets of :func:`_offsets`.
+    Returns ``(first, last, share)`` as :func:`delayed_ctrl_window`: ``first`` until the
+    share ``share`` of the step that sees ``last`` (0 where the delay is a whole number of
+    steps). ``o`` is the tuple of struct offsets of :func:`_offsets`. A command that is not
+    finite reads as the neutral voltage: MuJoCo flags the bad control (mjWARN_BADCTRL) and
+    the valve holds neutral.
     """
+    neutral = prm[_U_NEUTRAL]
     delay = prm[_DELAY]
-    time = carray(f64_ptr(d_addr + o[_O_TIME]), 1)[0]
-    if delay > 0.0 and time < delay:
-        u = prm[_U_NEUTRAL]  # no command has come through the transport delay yet
-    elif delay > 0.0:
+    if delay > 0.0:
+        time = carray(f64_ptr(d_addr + o[_O_TIME]), 1)[0]
         nsample = i32_at(m_addr, o[_O_HISTORY], 2 * i)
         adr = i32_at(m_addr, o[_O_HISTORYADR], i)
         buffer = f64_span(d_addr, o[_O_DHISTORY], adr, 2 + 2 * nsample)
         dt = carray(f64_ptr(m_addr + o[_O_TIMESTEP]), 1)[0]
-        u = delayed_ctrl(buffer, nsample, time - delay, 1e-6 * dt)
+        first, last, share = delayed_ctrl_window(buffer, nsample, time - delay, dt, 1e-6 * dt, neutral)
     else:
-        u = f64_at(d_addr, o[_O_CTRL], i32_at(m_addr, o[_O_CTRLADR], i))
-    if not math.isfinite(u):
-        u = prm[_U_NEUTRAL]  # MuJoCo flags the bad control (mjWARN_BADCTRL); the valve holds neutral
-    return u
+        first = f64_at(d_addr, o[_O_CTRL], i32_at(m_addr, o[_O_CTRLADR], i))
+        last, share = first, 0.0
+    if not math.isfinite(first):
+        first = neutral
+    if not math.isfinite(last):
+        last = neutral
+    return first, last, share
 
 
 @physics_function
@@ -284,7 +333,7 @@ def _compile(offsets: tuple[int, ...], stamp: int):
         prm = _params(m_addr, i, M_USER, M_NUSER)
         if prm.size == 0 or prm[0] != MAGIC or stamp == 0:
             return 0.0
-        u = _valve_command(m_addr, d_addr, i, prm, offsets)
+        u, u_last, share = _valve_commands(m_addr, d_addr, i, prm, offsets)
         q, qd, _ = _joint_state(m_addr, d_addr, i, M_OUTADR, M_GEAR, D_LENGTH, D_VELOCITY)
         dt = carray(f64_ptr(m_addr + M_TIMESTEP), 1)[0]
         act, n = _muscle_states(m_addr, d_addr, i, prm, M_ACTADR, D_ACT)
@@ -296,6 +345,9 @@ def _compile(offsets: tuple[int, ...], stamp: int):
             eps = muscle.contraction(prm, j, q)
             eps_rate = muscle.contraction_rate(prm, j, qd)
             rate = muscle.pressure_rate(prm, j, u, act[k], eps, eps_rate, dt, lag_factor)
+            if share > 0.0:  # a command came through the delay within the step: its share of the step
+                last = muscle.pressure_rate(prm, j, u_last, act[k], eps, eps_rate, dt, lag_factor)
+                rate += share * (last - rate)
             act_dot[k] = muscle.bounded_rate(rate, act[k], 0.0, prm[_P_MAX], dt)
             muscle.hysteresis_rates(prm, act, k, eps_rate, dt, act_dot)
         return 0.0

@@ -1,20 +1,60 @@
 """Benchmark: env steps per second against gymnasium's Reacher-v5, side by side, random actions.
 
     python scripts/bench_env.py [--steps N] [--repeats R] [--arms 1 8 32]
+    python scripts/bench_env.py --timesteps 0.001,0.00075,0.0005   # what a finer physics step costs
 
 Also splits the env's step into physics (mj_step for the substeps) and the env's own work
 (action check, sensors, reward, state, info), the "overhead", whose target is at most 25 % of the
 physics time: measured on the env's own step (unwrapped) and through gymnasium.make, whose
 three wrappers (PassiveEnvChecker, OrderEnforcing, TimeLimit) add their own Python calls,
 and on the step's Python path alone (what steps it where pamarm._step_core is not compiled).
+
+``--timesteps`` instead times the env (festo, track, through ``gymnasium.make``) at each
+physics time step given, against Reacher-v5, interleaved: the cost of a finer step.
 """
 
 from __future__ import annotations
 
 import argparse
+import time
+
+import gymnasium as gym
+import numpy as np
 
 import pamarm  # noqa: F401  (registers pamarm/PamArm-v0)
 from pamarm.benchmarks import env_benchmark, machine, vector_env_benchmark
+
+
+def timestep_cost(timesteps: list[float], steps: int, repeats: int) -> None:
+    """Print env steps/s at each physics time step [s] and its ratio to Reacher-v5's, median of ``repeats``."""
+
+    def rate(env, actions) -> float:
+        env.reset(seed=0)
+        start = time.perf_counter()
+        for action in actions:
+            _, _, terminated, truncated, _ = env.step(action)
+            if terminated or truncated:
+                env.reset()
+        return len(actions) / (time.perf_counter() - start)
+
+    envs = {"Reacher-v5": gym.make("Reacher-v5")}
+    for dt in timesteps:
+        envs[f"pamarm/PamArm-v0, {dt * 1e3:g} ms"] = gym.make("pamarm/PamArm-v0", overrides={"timestep": dt})
+    actions = {}
+    for name, env in envs.items():
+        env.action_space.seed(0)
+        actions[name] = [env.action_space.sample() for _ in range(steps)]
+    rates = {name: [] for name in envs}
+    for _ in range(repeats):
+        for name, env in envs.items():
+            rates[name].append(rate(env, actions[name]))
+    median = {name: float(np.median(r)) for name, r in rates.items()}
+    print(f"machine: {machine()}")
+    print("| env | physics steps per env step | steps/s | ratio to Reacher-v5 |")
+    print("|---|---:|---:|---:|")
+    for name, env in envs.items():
+        substeps = getattr(env.unwrapped, "substeps", getattr(env.unwrapped, "frame_skip", 1))
+        print(f"| {name} | {substeps} | {median[name]:,.0f} | {median[name] / median['Reacher-v5']:.2f} |")
 
 
 def main() -> None:
@@ -22,7 +62,11 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=20_000)
     parser.add_argument("--repeats", type=int, default=10)
     parser.add_argument("--arms", type=int, nargs="+", default=[8], help="arm counts for the vector env comparison")
+    parser.add_argument("--timesteps", help="physics time steps [s], comma-separated: time the env at each instead")
     args = parser.parse_args()
+    if args.timesteps:
+        timestep_cost([float(t) for t in args.timesteps.split(",")], args.steps // 2, args.repeats)
+        return
     r = env_benchmark(args.steps, args.repeats)
     print(f"machine: {machine()}")
     print("| env | steps/s |")

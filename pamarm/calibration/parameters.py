@@ -3,8 +3,9 @@
 Any numeric parameter of ``pamarm info`` can be fitted, except the few that are not
 physical quantities of a smooth free run: ``sample_period`` and ``timestep`` fix the
 sampling, ``maxwell_slip_elements`` is a whole number, and ``transport_delay`` sizes the
-valves' command history (a different delay is a model of another size, which
-``mujoco.rollout`` cannot batch) and acts in whole physics steps (its derivative is zero).
+valves' command history (a delay a step longer or shorter is a model of another size,
+which ``mujoco.rollout`` cannot batch; at the profiles' delays, whole numbers of steps,
+any longer one is).
 
 The optimiser sees each parameter divided by its scale (the start value's magnitude, or
 its range where the start value is 0), so every coordinate starts near 1 and the
@@ -24,7 +25,8 @@ NOT_FITTED = {
     "sample_period": "it fixes the sampling of the traces",
     "timestep": "it fixes the physics step",
     "maxwell_slip_elements": "it is a whole number (the number of Maxwell-slip elements)",
-    "transport_delay": "it sizes the valves' command history and acts in whole physics steps (zero derivative)",
+    "transport_delay": "it sizes the valves' command history (a longer delay is a model of another size, "
+    "which mujoco.rollout cannot batch)",
 }
 
 
