@@ -346,8 +346,8 @@ def _compile(offsets: tuple[int, ...], stamp: int):
             eps_rate = muscle.contraction_rate(prm, j, qd)
             rate = muscle.pressure_rate(prm, j, u, act[k], eps, eps_rate, dt, lag_factor)
             if share > 0.0:  # a command came through the delay within the step: its share of the step
-                last = muscle.pressure_rate(prm, j, u_last, act[k], eps, eps_rate, dt, lag_factor)
-                rate += share * (last - rate)
+                rate_last = muscle.pressure_rate(prm, j, u_last, act[k], eps, eps_rate, dt, lag_factor)
+                rate += share * (rate_last - rate)
             act_dot[k] = muscle.bounded_rate(rate, act[k], 0.0, prm[_P_MAX], dt)
             muscle.hysteresis_rates(prm, act, k, eps_rate, dt, act_dot)
         return 0.0

@@ -38,7 +38,7 @@ def timestep_cost(timesteps: list[float], steps: int, repeats: int) -> None:
         return len(actions) / (time.perf_counter() - start)
 
     envs = {"Reacher-v5": gym.make("Reacher-v5")}
-    for dt in timesteps:
+    for dt in dict.fromkeys(timesteps):  # each once, in the order given
         envs[f"pamarm/PamArm-v0, {dt * 1e3:g} ms"] = gym.make("pamarm/PamArm-v0", overrides={"timestep": dt})
     actions = {}
     for name, env in envs.items():
@@ -55,6 +55,8 @@ def timestep_cost(timesteps: list[float], steps: int, repeats: int) -> None:
     for name, env in envs.items():
         substeps = getattr(env.unwrapped, "substeps", getattr(env.unwrapped, "frame_skip", 1))
         print(f"| {name} | {substeps} | {median[name]:,.0f} | {median[name] / median['Reacher-v5']:.2f} |")
+    for env in envs.values():
+        env.close()
 
 
 def main() -> None:
@@ -62,7 +64,10 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=20_000)
     parser.add_argument("--repeats", type=int, default=10)
     parser.add_argument("--arms", type=int, nargs="+", default=[8], help="arm counts for the vector env comparison")
-    parser.add_argument("--timesteps", help="physics time steps [s], comma-separated: time the env at each instead")
+    parser.add_argument(
+        "--timesteps",
+        help="physics time steps [s], comma-separated: time the env at each instead (steps / 2 per measurement)",
+    )
     args = parser.parse_args()
     if args.timesteps:
         timestep_cost([float(t) for t in args.timesteps.split(",")], args.steps // 2, args.repeats)

@@ -56,9 +56,10 @@ def main() -> None:
     print("|---|---|---:|---:|---:|---:|")
     for profile, preset in CASES:
         reference = angles(profile, preset, args.seconds, args.reference, args.hysteresis)
-        limits = np.degrees(pamarm.load_model(profile).jnt_range[:2, 1])
+        nominal = pamarm.load_model(profile)
+        limits = np.degrees(nominal.jnt_range[:2, 1])
         away = (np.abs(reference[:-1]) < limits - STOP_MARGIN_DEG).all(axis=1)
-        period = model_params(pamarm.load_model(profile))["values"]["sample_period"]
+        period = model_params(nominal)["values"]["sample_period"]
         for timestep in (float(t) for t in args.timesteps.split(",")):
             if abs(period / timestep - round(period / timestep)) > 1e-9:
                 skipped = f"(does not divide its {period * 1e3:g} ms sample)"

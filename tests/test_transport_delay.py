@@ -110,7 +110,7 @@ def test_the_response_moves_smoothly_with_the_delay():
     delays = 0.004 + 0.00025 * np.arange(9)
     late = np.array([_pressure_after_a_step(1e-3, d)[20] for d in delays])  # 14 ms after the command
     moves = np.diff(late)
-    assert np.all(moves < 0) and moves.max() / moves.min() < 1.5, moves
+    assert np.all(moves < 0) and np.abs(moves).max() / np.abs(moves).min() < 1.1, moves
 
 
 def test_a_step_that_does_not_divide_the_delay_still_converges():
