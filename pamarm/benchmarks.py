@@ -337,6 +337,19 @@ def simulate_benchmark(
     }
 
 
+def env_steps_per_second(env, actions, step=None) -> float:
+    """Steps per second of ``env`` over ``actions`` from a reset with seed 0 (through ``step``,
+    its own ``step`` unless given), resetting where an episode ends."""
+    step = env.step if step is None else step
+    env.reset(seed=0)
+    start = time.perf_counter()
+    for action in actions:
+        _, _, terminated, truncated, _ = step(action)
+        if terminated or truncated:
+            env.reset()
+    return len(actions) / (time.perf_counter() - start)
+
+
 def env_benchmark(steps: int = 20_000, repeats: int = 10) -> dict:
     """Env steps per second of ``pamarm/PamArm-v0`` (festo, track) and gymnasium's ``Reacher-v5``, interleaved.
 
@@ -359,17 +372,6 @@ def env_benchmark(steps: int = 20_000, repeats: int = 10) -> dict:
     import gymnasium as gym
 
     from pamarm.envs import kernels
-
-    def rate(env, actions, step=None):
-        """Steps per second of ``env`` (through ``step``, its own ``step`` unless given)."""
-        step = env.step if step is None else step
-        env.reset(seed=0)
-        start = time.perf_counter()
-        for action in actions:
-            _, _, terminated, truncated, _ = step(action)
-            if terminated or truncated:
-                env.reset()
-        return len(actions) / (time.perf_counter() - start)
 
     def physics(base, n):
         base.reset(seed=0)
@@ -394,7 +396,7 @@ def env_benchmark(steps: int = 20_000, repeats: int = 10) -> dict:
         substeps = base._idx[kernels.IDX_SUBSTEPS]
         base._idx[kernels.IDX_SUBSTEPS] = 0
         try:
-            return rate(base, pam_actions[:n])
+            return env_steps_per_second(base, pam_actions[:n])
         finally:
             base._idx[kernels.IDX_SUBSTEPS] = substeps
 
@@ -414,12 +416,12 @@ def env_benchmark(steps: int = 20_000, repeats: int = 10) -> dict:
 
     pam_actions, reacher_actions = sampled(pam, steps), sampled(reacher, steps)
     runs = {
-        "pamarm": lambda: rate(pam, pam_actions),
-        "reacher": lambda: rate(reacher, reacher_actions),
-        "unwrapped": lambda: rate(base, pam_actions[:n_unwrapped]),
+        "pamarm": lambda: env_steps_per_second(pam, pam_actions),
+        "reacher": lambda: env_steps_per_second(reacher, reacher_actions),
+        "unwrapped": lambda: env_steps_per_second(base, pam_actions[:n_unwrapped]),
         "physics": lambda: physics(base, n_unwrapped),
         "own_work": lambda: without_physics(n_unwrapped),
-        "python": lambda: rate(base, pam_actions[:n_unwrapped], step=base._step_python),
+        "python": lambda: env_steps_per_second(base, pam_actions[:n_unwrapped], step=base._step_python),
     }  # as without the C core
     best = dict.fromkeys(runs, 0.0)
     splits = []

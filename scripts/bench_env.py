@@ -16,27 +16,16 @@ physics time step given, against Reacher-v5, interleaved: the cost of a finer st
 from __future__ import annotations
 
 import argparse
-import time
 
 import gymnasium as gym
 import numpy as np
 
 import pamarm  # noqa: F401  (registers pamarm/PamArm-v0)
-from pamarm.benchmarks import env_benchmark, machine, vector_env_benchmark
+from pamarm.benchmarks import env_benchmark, env_steps_per_second, machine, vector_env_benchmark
 
 
 def timestep_cost(timesteps: list[float], steps: int, repeats: int) -> None:
     """Print env steps/s at each physics time step [s] and its ratio to Reacher-v5's, median of ``repeats``."""
-
-    def rate(env, actions) -> float:
-        env.reset(seed=0)
-        start = time.perf_counter()
-        for action in actions:
-            _, _, terminated, truncated, _ = env.step(action)
-            if terminated or truncated:
-                env.reset()
-        return len(actions) / (time.perf_counter() - start)
-
     envs = {"Reacher-v5": gym.make("Reacher-v5")}
     for dt in dict.fromkeys(timesteps):  # each once, in the order given
         envs[f"pamarm/PamArm-v0, {dt * 1e3:g} ms"] = gym.make("pamarm/PamArm-v0", overrides={"timestep": dt})
@@ -47,7 +36,7 @@ def timestep_cost(timesteps: list[float], steps: int, repeats: int) -> None:
     rates = {name: [] for name in envs}
     for _ in range(repeats):
         for name, env in envs.items():
-            rates[name].append(rate(env, actions[name]))
+            rates[name].append(env_steps_per_second(env, actions[name]))
     median = {name: float(np.median(r)) for name, r in rates.items()}
     print(f"machine: {machine()}")
     print("| env | physics steps per env step | steps/s | ratio to Reacher-v5 |")
